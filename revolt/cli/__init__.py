@@ -1,0 +1,52 @@
+"""The ``revolt`` command line: a thin layer over the library.
+
+Each command lives in its own module and is registered here. Commands parse options and
+call the library; :class:`RevoltGroup` turns :class:`revolt.errors.RevoltError` into a
+one-line message with its exit code (2 for usage and config errors, 1 for runtime
+failures), so neither a user nor a cron log ever sees a traceback for bad input.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import click
+
+from revolt import __version__
+from revolt.errors import RevoltError
+
+
+class RevoltGroup(click.Group):
+    """A Click group that maps library errors onto Click's one-line error output."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except RevoltError as exc:
+            error = click.ClickException(str(exc))
+            error.exit_code = exc.exit_code
+            raise error from None
+
+
+@click.group(cls=RevoltGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="revolt")
+def cli() -> None:
+    """revolt: evolve energy-aware modular robots in PyBullet.
+
+    Example: revolt evolve --config experiments.toml --profile quick
+    """
+
+
+def _register() -> None:
+    # Each command owns its module; importing them here keeps the group the only registry.
+    from revolt.cli import sample
+
+    cli.add_command(sample.sample)
+
+
+_register()
+
+
+def main() -> None:
+    """Console entry point."""
+    cli()
