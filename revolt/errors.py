@@ -16,7 +16,20 @@ class UsageError(RevoltError):
 
 
 class ConfigError(UsageError):
-    """A config value is unknown, of the wrong type or out of range."""
+    """A config value is unknown, of the wrong type or out of range.
+
+    ``key`` names the setting (``duration``, later prefixed by the loader to
+    ``experiments.battery.simulation.duration``); ``problem`` says what is allowed.
+    """
+
+    def __init__(self, key: str, problem: str) -> None:
+        super().__init__(f"{key}: {problem}")
+        self.key = key
+        self.problem = problem
+
+    def under(self, prefix: str) -> ConfigError:
+        """The same error with its key placed under a config section."""
+        return ConfigError(f"{prefix}.{self.key}", self.problem)
 
 
 class StoreError(RevoltError):
