@@ -1,0 +1,70 @@
+"""Evolution: the (mu + lambda) loop, NSGA-II and the other formulations of the task.
+
+The loop is generic over the genotype and the evaluation: it receives a
+:class:`Variation` and an ``evaluate_map`` and never touches the simulator or the store.
+"""
+
+from revolt.evolution.formulations import energy_violation, is_valid, scores, weighted_sum
+from revolt.evolution.hypervolume import hypervolume_2d
+from revolt.evolution.individual import (
+    EvaluateMap,
+    Individual,
+    MeasuresLike,
+    NewId,
+    Population,
+    Variation,
+    default_id,
+)
+from revolt.evolution.loop import (
+    GenerationResult,
+    evolve,
+    generation_result,
+    generation_rng,
+    initial_population,
+    next_generation,
+    repetition_seeds,
+    summary_stats,
+)
+from revolt.evolution.nsga2 import (
+    crowded_order,
+    crowding_distance,
+    dominates,
+    non_dominated_ranks,
+    nsga2_survivors,
+)
+from revolt.evolution.selection import tournament, tournament_survivors, truncation
+from revolt.evolution.settings import FORMULATIONS, SURVIVORS, EvolutionSettings
+
+__all__ = [
+    "FORMULATIONS",
+    "SURVIVORS",
+    "EvaluateMap",
+    "EvolutionSettings",
+    "GenerationResult",
+    "Individual",
+    "MeasuresLike",
+    "NewId",
+    "Population",
+    "Variation",
+    "crowded_order",
+    "crowding_distance",
+    "default_id",
+    "dominates",
+    "energy_violation",
+    "evolve",
+    "generation_result",
+    "generation_rng",
+    "hypervolume_2d",
+    "initial_population",
+    "is_valid",
+    "next_generation",
+    "non_dominated_ranks",
+    "nsga2_survivors",
+    "repetition_seeds",
+    "scores",
+    "summary_stats",
+    "tournament",
+    "tournament_survivors",
+    "truncation",
+    "weighted_sum",
+]

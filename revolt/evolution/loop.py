@@ -1,0 +1,248 @@
+"""The generational (mu + lambda) loop, one generation at a time or a whole run.
+
+Randomness comes only from the Generator handed to each step. :func:`evolve` gives
+generation ``g`` of a run with seed ``s`` the Generator :func:`generation_rng` ``(s, g)``,
+so a run resumed from the population stored after generation ``g`` draws exactly what an
+uninterrupted run would have drawn.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Generic
+
+import numpy as np
+
+from revolt.errors import RevoltError, UsageError
+from revolt.evolution.formulations import is_valid, scores, speed_and_charge
+from revolt.evolution.hypervolume import hypervolume_2d
+from revolt.evolution.individual import (
+    EvaluateMap,
+    G,
+    Individual,
+    M,
+    NewId,
+    Population,
+    Variation,
+    default_id,
+)
+from revolt.evolution.nsga2 import non_dominated_ranks
+from revolt.evolution.selection import tournament, tournament_survivors, truncation
+from revolt.evolution.settings import EvolutionSettings
+
+Stats = dict[str, float | None]
+
+
+@dataclass(frozen=True)
+class GenerationResult(Generic[G, M]):
+    """What one generation produced, as the driver stores it.
+
+    ``offspring`` are the robots born in this generation (for generation 0, the initial
+    population); ``survivors`` are the new population; ``stats`` summarise it.
+    """
+
+    generation: int
+    offspring: tuple[Individual[G, M], ...]
+    survivors: tuple[Individual[G, M], ...]
+    hypervolume: float
+    stats: Stats
+
+    @property
+    def population(self) -> Population[G, M]:
+        """The state after this generation, ready to resume from."""
+        return Population(self.generation, self.survivors)
+
+
+def repetition_seeds(experiment_seed: int, n: int) -> list[int]:
+    """``n`` independent seeds for the repetitions of an experiment.
+
+    Spawned from the experiment's seed by ``numpy.random.SeedSequence``; each seed fits
+    in 63 bits so it can be stored as a signed 64-bit integer.
+    """
+    _check_seed(experiment_seed)
+    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+        raise UsageError(f"the number of repetitions must be an integer >= 0 (got {n!r})")
+    children = np.random.SeedSequence(experiment_seed).spawn(n)
+    return [int(child.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1)) for child in children]
+
+
+def generation_rng(seed: int, generation: int) -> np.random.Generator:
+    """The Generator of ``generation`` (0 = the initial population) of the run ``seed``."""
+    _check_seed(seed)
+    if generation < 0:
+        raise UsageError(f"the generation index must be >= 0 (got {generation})")
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(generation,)))
+
+
+def initial_population(
+    settings: EvolutionSettings,
+    variation: Variation[G],
+    evaluate_map: EvaluateMap[G, M],
+    rng: np.random.Generator,
+    new_id: NewId,
+) -> list[Individual[G, M]]:
+    """``mu`` random, evaluated individuals: generation 0."""
+    genotypes = [variation.random(rng) for _ in range(settings.mu)]
+    measures = _evaluate(evaluate_map, genotypes)
+    return [
+        Individual(new_id(0, index), genotype, (), 0, result)
+        for index, (genotype, result) in enumerate(zip(genotypes, measures, strict=True))
+    ]
+
+
+def next_generation(
+    population: Sequence[Individual[G, M]],
+    generation: int,
+    settings: EvolutionSettings,
+    variation: Variation[G],
+    evaluate_map: EvaluateMap[G, M],
+    rng: np.random.Generator,
+    new_id: NewId,
+) -> GenerationResult[G, M]:
+    """Breed ``lam`` offspring of ``population``, evaluate them and keep ``mu`` survivors.
+
+    ``generation`` is the index of the generation being made (1 for the first one bred).
+    """
+    if not population:
+        raise UsageError("cannot breed from an empty population")
+    parents = list(population)
+    genotypes, lineage = _breed(parents, settings, variation, rng)
+    measures = _evaluate(evaluate_map, genotypes)
+    offspring = [
+        Individual(new_id(generation, index), genotype, ancestry, generation, result)
+        for index, (genotype, ancestry, result) in enumerate(
+            zip(genotypes, lineage, measures, strict=True)
+        )
+    ]
+    pool = parents + offspring
+    chosen = _survivor_indices(pool, settings, rng)
+    return generation_result(generation, offspring, [pool[i] for i in chosen], settings)
+
+
+def generation_result(
+    generation: int,
+    offspring: Sequence[Individual[G, M]],
+    survivors: Sequence[Individual[G, M]],
+    settings: EvolutionSettings,
+) -> GenerationResult[G, M]:
+    """Bundle a generation with its hypervolume and summary statistics.
+
+    The driver uses it for generation 0: ``generation_result(0, first, first, settings)``.
+    """
+    measures = [individual.measures for individual in survivors]
+    valid = is_valid(measures)
+    objectives = speed_and_charge(measures)[valid]
+    volume = hypervolume_2d(objectives, settings.hypervolume_reference)
+    stats = summary_stats(measures)
+    stats["hypervolume"] = volume
+    stats["front_size"] = float(np.sum(non_dominated_ranks(objectives) == 0))
+    return GenerationResult(generation, tuple(offspring), tuple(survivors), volume, stats)
+
+
+def summary_stats(measures: Sequence[M]) -> Stats:
+    """Counts, and min, quartiles and max of speed, remaining charge and energy.
+
+    Only valid individuals count toward the statistics; with none, they are ``None``.
+    """
+    valid = is_valid(measures)
+    stats: Stats = {"size": float(len(measures)), "valid": float(valid.sum())}
+    for name in ("speed", "remaining_charge", "energy"):
+        values = np.array([getattr(m, name) for m in measures], dtype=np.float64)[valid]
+        for label, q in (("min", 0), ("q1", 25), ("median", 50), ("q3", 75), ("max", 100)):
+            stats[f"{name}_{label}"] = float(np.percentile(values, q)) if values.size else None
+    return stats
+
+
+def evolve(
+    settings: EvolutionSettings,
+    variation: Variation[G],
+    evaluate_map: EvaluateMap[G, M],
+    seed: int,
+    on_generation: Callable[[GenerationResult[G, M]], None] | None = None,
+    start: Population[G, M] | None = None,
+    new_id: NewId = default_id,
+) -> Population[G, M]:
+    """Run generations up to ``settings.generations`` and return the last population.
+
+    Without ``start`` the run begins with generation 0; with it, it continues after
+    ``start.generation``. ``on_generation`` is called with each generation's result,
+    generation 0 included, before the next one begins.
+    """
+    if start is None:
+        first = initial_population(
+            settings, variation, evaluate_map, generation_rng(seed, 0), new_id
+        )
+        start = _report(generation_result(0, first, first, settings), on_generation)
+    state = start
+    for generation in range(state.generation + 1, settings.generations + 1):
+        result = next_generation(
+            state.individuals,
+            generation,
+            settings,
+            variation,
+            evaluate_map,
+            generation_rng(seed, generation),
+            new_id,
+        )
+        state = _report(result, on_generation)
+    return state
+
+
+def _report(
+    result: GenerationResult[G, M],
+    on_generation: Callable[[GenerationResult[G, M]], None] | None,
+) -> Population[G, M]:
+    if on_generation is not None:
+        on_generation(result)
+    return result.population
+
+
+def _breed(
+    parents: list[Individual[G, M]],
+    settings: EvolutionSettings,
+    variation: Variation[G],
+    rng: np.random.Generator,
+) -> tuple[list[G], list[tuple[str, ...]]]:
+    """``lam`` offspring genotypes and, for each, the ids of its parents."""
+    fitness = scores([p.measures for p in parents], settings)
+    genotypes: list[G] = []
+    lineage: list[tuple[str, ...]] = []
+    for _ in range(settings.lam):
+        mother = parents[tournament(fitness, settings.tournament_k, rng)]
+        if rng.random() < settings.crossover_rate:
+            father = parents[tournament(fitness, settings.tournament_k, rng)]
+            child = variation.crossover(mother.genotype, father.genotype, rng)
+            ancestry: tuple[str, ...] = (mother.id, father.id)
+        else:
+            child, ancestry = mother.genotype, (mother.id,)
+        if rng.random() < settings.mutation_rate:
+            child = variation.mutate(child, rng)
+        genotypes.append(child)
+        lineage.append(ancestry)
+    return genotypes, lineage
+
+
+def _survivor_indices(
+    pool: list[Individual[G, M]], settings: EvolutionSettings, rng: np.random.Generator
+) -> np.ndarray:
+    fitness = scores([individual.measures for individual in pool], settings)
+    keep = min(settings.mu, len(pool))
+    # NSGA-II's scores are its crowded comparison, so truncation on them is Deb's survival.
+    if settings.formulation == "nsga2" or settings.survivors == "truncation":
+        return truncation(fitness, keep)
+    return tournament_survivors(fitness, keep, settings.tournament_k, rng)
+
+
+def _evaluate(evaluate_map: EvaluateMap[G, M], genotypes: list[G]) -> list[M]:
+    measures = list(evaluate_map(genotypes))
+    if len(measures) != len(genotypes):
+        raise RevoltError(
+            f"the evaluator returned {len(measures)} results for {len(genotypes)} genotypes"
+        )
+    return measures
+
+
+def _check_seed(seed: int) -> None:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise UsageError(f"a seed must be an integer >= 0 (got {seed!r})")

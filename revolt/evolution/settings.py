@@ -1,0 +1,107 @@
+"""Settings of the evolutionary loop (the paper's section 4 by default)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from revolt.errors import ConfigError
+
+FORMULATIONS = ("speed", "nsga2", "weighted", "constrained")
+SURVIVORS = ("tournament", "truncation")
+
+
+@dataclass(frozen=True)
+class EvolutionSettings:
+    """How one evolutionary run selects, varies and keeps robots.
+
+    ``generations`` counts the generations bred after the initial population
+    (generation 0), so a run evaluates ``mu + generations * lam`` robots.
+
+    ``formulation`` picks the objectives: ``speed`` (the paper's baseline), ``nsga2``
+    (speed and remaining charge, both maximised), ``weighted`` (``weights[0]`` x speed +
+    ``weights[1]`` x remaining charge, each normalised by its range in the pool being
+    selected from) or ``constrained`` (speed, subject to ``energy <= energy_limit``, with
+    Deb's constraint domination).
+
+    ``survivors`` applies to the single-objective formulations: ``tournament`` (the
+    paper: mu tournaments of size k over parents and offspring, each winner leaving the
+    pool) or ``truncation`` (the best mu). NSGA-II always keeps its survivors by rank and
+    crowding distance (Deb 2002), the elitist step that defines it.
+
+    ``hypervolume_reference`` is the point, in (speed, remaining charge), from which each
+    generation's hypervolume is measured.
+    """
+
+    mu: int = 100
+    lam: int = 100
+    generations: int = 100
+    tournament_k: int = 4
+    crossover_rate: float = 0.8
+    mutation_rate: float = 0.8
+    formulation: str = "speed"
+    survivors: str = "tournament"
+    weights: tuple[float, float] = (0.5, 0.5)
+    energy_limit: float = 5.0
+    hypervolume_reference: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        _check_int("mu", self.mu, low=1)
+        _check_int("lam", self.lam, low=1)
+        _check_int("generations", self.generations, low=0)
+        _check_int("tournament_k", self.tournament_k, low=1)
+        if self.tournament_k > self.mu:
+            # Parents are drawn from the mu survivors, k distinct at a time.
+            raise ConfigError(
+                "tournament_k", f"must be at most mu ({self.mu}) (got {self.tournament_k})"
+            )
+        _check_rate("crossover_rate", self.crossover_rate)
+        _check_rate("mutation_rate", self.mutation_rate)
+        _check_choice("formulation", self.formulation, FORMULATIONS)
+        _check_choice("survivors", self.survivors, SURVIVORS)
+        weights = _check_pair("weights", self.weights)
+        if min(weights) < 0 or sum(weights) <= 0:
+            raise ConfigError(
+                "weights", f"must be two non-negative numbers, not both 0 (got {list(weights)})"
+            )
+        # The config may give a list; keep a tuple so settings stay hashable.
+        object.__setattr__(self, "weights", weights)
+        limit = _check_float("energy_limit", self.energy_limit)
+        if limit < 0:
+            raise ConfigError("energy_limit", f"must be >= 0 J (got {self.energy_limit})")
+        object.__setattr__(self, "energy_limit", limit)
+        reference = _check_pair("hypervolume_reference", self.hypervolume_reference)
+        object.__setattr__(self, "hypervolume_reference", reference)
+
+
+def _check_int(name: str, value: Any, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(name, f"must be an integer (got {value!r})")
+    if value < low:
+        raise ConfigError(name, f"must be >= {low} (got {value})")
+
+
+def _check_float(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(name, f"must be a finite number (got {value!r})")
+    return float(value)
+
+
+def _check_rate(name: str, value: Any) -> None:
+    rate = _check_float(name, value)
+    if not 0.0 <= rate <= 1.0:
+        raise ConfigError(name, f"must be between 0 and 1 (got {value})")
+
+
+def _check_choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        options = ", ".join(repr(option) for option in allowed)
+        raise ConfigError(name, f"must be one of {options} (got {value!r})")
+
+
+def _check_pair(name: str, value: Any) -> tuple[float, float]:
+    if not isinstance(value, tuple | list) or len(value) != 2:
+        raise ConfigError(name, f"must be a pair of numbers (got {value!r})")
+    first, second = (_check_float(name, item) for item in value)
+    return (first, second)
