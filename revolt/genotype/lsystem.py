@@ -1,0 +1,73 @@
+"""The genotype G = (V, w, R) and its rewriting.
+
+The axiom is the core symbol ``C``; there is one production rule per module symbol. In
+each iteration every module symbol is replaced by its rule and commands stay in place, so
+after n iterations the sentence is the rule tree expanded to depth n.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+
+from revolt.errors import UsageError
+from revolt.genotype.alphabet import CORE, MODULE_SYMBOLS, Symbol
+
+
+@dataclass(frozen=True)
+class Genotype:
+    """One production rule per module symbol; the core rule starts with ``C``.
+
+    ``C`` appears nowhere else: the core is placed once, by the axiom.
+    """
+
+    rules: Mapping[str, tuple[Symbol, ...]]
+
+    def __post_init__(self) -> None:
+        if set(self.rules) != set(MODULE_SYMBOLS):
+            raise UsageError(
+                f"genotype: needs exactly the rules {', '.join(MODULE_SYMBOLS)} "
+                f"(got {', '.join(sorted(self.rules))})"
+            )
+        ordered = {name: tuple(self.rules[name]) for name in MODULE_SYMBOLS}
+        core_rule = ordered[CORE]
+        if not core_rule or core_rule[0].name != CORE:
+            raise UsageError("genotype: the C rule must start with C")
+        for name, rule in ordered.items():
+            start = 1 if name == CORE else 0
+            if any(symbol.name == CORE for symbol in rule[start:]):
+                raise UsageError(f"genotype: C may only open the C rule (found in rule {name})")
+        # A read-only mapping keeps the frozen dataclass honest about being immutable.
+        object.__setattr__(self, "rules", MappingProxyType(ordered))
+
+    def __hash__(self) -> int:
+        return hash(tuple(self.rules.items()))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Genotype):
+            return NotImplemented
+        return dict(self.rules) == dict(other.rules)
+
+    def replace_rule(self, name: str, rule: tuple[Symbol, ...]) -> Genotype:
+        """A copy of this genotype with the rule of ``name`` replaced."""
+        return Genotype({**self.rules, name: rule})
+
+
+def rewrite(genotype: Genotype, iterations: int) -> Iterator[Symbol]:
+    """The sentence after ``iterations`` rewriting steps from the axiom, lazily.
+
+    A generator rather than a list: a capped genome can still reach hundreds of
+    thousands of symbols, and development reads them once, front to back.
+    """
+    if iterations < 0:
+        raise UsageError(f"iterations must be >= 0 (got {iterations})")
+    yield from _expand(genotype, Symbol(CORE), iterations)
+
+
+def _expand(genotype: Genotype, symbol: Symbol, depth: int) -> Iterator[Symbol]:
+    if depth == 0 or not symbol.is_module:
+        yield symbol
+        return
+    for child in genotype.rules[symbol.name]:
+        yield from _expand(genotype, child, depth - 1)

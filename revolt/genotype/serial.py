@@ -1,0 +1,62 @@
+"""The stable JSON form of a genotype, as stored in the database.
+
+``{"format": 1, "rules": {"AJ1": [["addf"], ["AJ1", 2.5, 3.0, 7.25], ...], ...}}``: each
+symbol is a list of its name and parameters. Keys are sorted and separators fixed, so one
+genotype has one text; floats are written with ``repr``, which reads back bit for bit.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+from revolt.errors import UsageError
+from revolt.genotype.alphabet import MODULE_SYMBOLS, Symbol
+from revolt.genotype.lsystem import Genotype
+
+FORMAT = 1
+
+
+def to_json(genotype: Genotype) -> str:
+    """The genotype as compact JSON text (identical for equal genotypes)."""
+    rules = {
+        name: [[symbol.name, *symbol.params] for symbol in genotype.rules[name]]
+        for name in MODULE_SYMBOLS
+    }
+    return json.dumps(
+        {"format": FORMAT, "rules": rules}, sort_keys=True, separators=(",", ":"), allow_nan=False
+    )
+
+
+def from_json(text: str) -> Genotype:
+    """Read a genotype written by :func:`to_json`; raises UsageError naming the problem."""
+    try:
+        data = json.loads(text)
+    except (json.JSONDecodeError, TypeError) as exc:
+        raise UsageError(f"genotype: not valid JSON ({exc})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise UsageError(f"genotype: expected an object with format {FORMAT}")
+    rules = data.get("rules")
+    if not isinstance(rules, dict):
+        raise UsageError("genotype: 'rules' must be an object")
+    return Genotype({str(name): _read_rule(name, rule) for name, rule in rules.items()})
+
+
+def _read_rule(name: str, rule: Any) -> tuple[Symbol, ...]:
+    if not isinstance(rule, list):
+        raise UsageError(f"genotype: rule {name} must be a list")
+    return tuple(_read_symbol(name, item) for item in rule)
+
+
+def _read_symbol(rule_name: str, item: Any) -> Symbol:
+    if not isinstance(item, list) or not item or not isinstance(item[0], str):
+        raise UsageError(f"genotype: rule {rule_name} holds a malformed symbol {item!r}")
+    params = item[1:]
+    # bool is an int subclass; a `true` parameter is corrupt data, not 1.0.
+    if not all(isinstance(p, int | float) and not isinstance(p, bool) for p in params):
+        raise UsageError(f"genotype: symbol {item[0]} has a non-numeric parameter")
+    values = tuple(float(p) for p in params)
+    if not all(math.isfinite(v) for v in values):
+        raise UsageError(f"genotype: symbol {item[0]} has a non-finite parameter")
+    return Symbol(item[0], values)
