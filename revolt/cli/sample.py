@@ -1,15 +1,76 @@
-"""`revolt sample`: develop (and optionally simulate) one random robot."""
+"""`revolt sample`: develop one random robot, show its descriptors, write its files."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+from typing import Any
+
 import click
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from revolt.body import BodyLimits, Robot, descriptors, develop, save_body_png, to_urdf
+from revolt.genotype import Genotype, GenotypeSettings, random_genotype, to_json
+
+
+def sample_genotype(seed: int, settings: GenotypeSettings | None = None) -> Genotype:
+    """The random genotype that ``revolt sample --seed N`` develops."""
+    return random_genotype(np.random.default_rng(seed), settings or GenotypeSettings())
+
+
+def describe(robot: Robot) -> dict[str, Any]:
+    """The report of one robot: its descriptors (options may add further entries)."""
+    return dict(descriptors(robot.body))
 
 
 @click.command()
 @click.option("--seed", type=int, required=True, help="Seed of the random genotype.")
-def sample(seed: int) -> None:
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+@click.option(
+    "--urdf",
+    "urdf_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the URDF here.",
+)
+@click.option(
+    "--png",
+    "png_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write a drawing here.",
+)
+def sample(seed: int, as_json: bool, urdf_path: Path | None, png_path: Path | None) -> None:
     """Develop a random robot and print its descriptors.
 
-    Example: revolt sample --seed 3 --json
+    Example: revolt sample --seed 3 --json --urdf robot.urdf --png robot.png
     """
-    raise click.ClickException("not available yet")
+    settings = GenotypeSettings()
+    genotype = sample_genotype(seed, settings)
+    robot = develop(genotype, BodyLimits(), settings.iterations)
+    report = describe(robot)
+    if urdf_path is not None:
+        _write(urdf_path, lambda path: path.write_text(to_urdf(robot, name=f"sample{seed}")))
+    if png_path is not None:
+        _write(png_path, lambda path: save_body_png(robot.body, path))
+    if as_json:
+        report["genotype"] = json.loads(to_json(genotype))
+        click.echo(json.dumps(report, sort_keys=True))
+    else:
+        _print_table(seed, report)
+
+
+def _write(path: Path, writer: Any) -> None:
+    try:
+        writer(path)
+    except OSError as exc:
+        raise click.FileError(str(path), hint=exc.strerror or str(exc)) from None
+
+
+def _print_table(seed: int, report: dict[str, Any]) -> None:
+    table = Table(title=f"Random robot, seed {seed}")
+    table.add_column("descriptor")
+    table.add_column("value", justify="right")
+    for key, value in report.items():
+        table.add_row(key, f"{value:g}" if isinstance(value, float) else str(value))
+    Console().print(table)
