@@ -1,0 +1,34 @@
+"""The results database: SQLAlchemy 2.0 models, one-transaction writes, frames for analysis.
+
+``open_store(path_or_url)`` gives a :class:`Store`; see ``docs/ARCHITECTURE.md`` ("Store")
+for the API the experiment driver and the analysis use.
+"""
+
+from revolt.store.models import APPLICATION, SCHEMA_VERSION
+from revolt.store.records import (
+    MEASURE_KEYS,
+    RUN_STATUSES,
+    ExperimentRecord,
+    RobotRecord,
+    RobotRow,
+    RunOverview,
+    RunRecord,
+    robot_id,
+)
+from revolt.store.store import DEFAULT_DATABASE, Store, open_store
+
+__all__ = [
+    "APPLICATION",
+    "DEFAULT_DATABASE",
+    "MEASURE_KEYS",
+    "RUN_STATUSES",
+    "SCHEMA_VERSION",
+    "ExperimentRecord",
+    "RobotRecord",
+    "RobotRow",
+    "RunOverview",
+    "RunRecord",
+    "Store",
+    "open_store",
+    "robot_id",
+]

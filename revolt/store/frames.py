@@ -1,0 +1,258 @@
+"""Read-side queries: the run overview and the pandas frames the analysis works on.
+
+Rows are ordered by experiment name, repetition, generation and position (or birth
+order), never by insertion time, so two databases with the same results give identical
+frames whatever order their runs were written in.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from typing import Any
+
+import pandas as pd
+from sqlalchemy import ColumnElement, and_, func, select, true
+from sqlalchemy.orm import Session
+
+from revolt.store.models import (
+    EvaluationModel,
+    ExperimentModel,
+    GenerationModel,
+    PopulationModel,
+    RobotModel,
+    RunModel,
+)
+from revolt.store.records import RunOverview
+
+__all__ = [
+    "EXPORT_COLUMNS",
+    "GENERATION_COLUMNS",
+    "POPULATION_COLUMNS",
+    "export_frame",
+    "generation_frame",
+    "population_frame",
+    "runs_overview",
+]
+
+_MEASURE_COLUMNS = (
+    "speed",
+    "remaining_charge",
+    "energy",
+    "balance",
+    "lifetime",
+    "depleted",
+    "valid",
+)
+EXPORT_COLUMNS = (
+    "experiment",
+    "formulation",
+    "repetition",
+    "born",
+    "robot_id",
+    "parents",
+    *_MEASURE_COLUMNS,
+    "failure",
+    "joints",
+    "bricks",
+    "size",
+)
+POPULATION_COLUMNS = (
+    "experiment",
+    "formulation",
+    "repetition",
+    "generation",
+    "position",
+    "robot_id",
+    "born",
+    *_MEASURE_COLUMNS,
+    "joints",
+    "bricks",
+    "size",
+)
+GENERATION_COLUMNS = (
+    "experiment",
+    "formulation",
+    "repetition",
+    "generation",
+    "hypervolume",
+    "median_speed",
+    "median_charge",
+    "best_speed",
+    "wall_time",
+    "evaluations",
+)
+_FLOAT_COLUMNS = ("speed", "remaining_charge", "energy", "balance", "lifetime")
+
+
+def runs_overview(session: Session) -> list[RunOverview]:
+    """Every run with its status and last generation; experiments without runs too."""
+    last = (
+        select(GenerationModel.run_id, func.max(GenerationModel.index).label("last"))
+        .group_by(GenerationModel.run_id)
+        .subquery()
+    )
+    query = (
+        select(ExperimentModel, RunModel, GenerationModel)
+        .outerjoin(RunModel, RunModel.experiment_id == ExperimentModel.id)
+        .outerjoin(last, last.c.run_id == RunModel.id)
+        .outerjoin(
+            GenerationModel,
+            and_(GenerationModel.run_id == RunModel.id, GenerationModel.index == last.c.last),
+        )
+        .order_by(ExperimentModel.name, RunModel.repetition)
+    )
+    overview = []
+    for experiment, run, generation in session.execute(query).tuples():
+        total = _configured_generations(experiment.config)
+        overview.append(
+            RunOverview(
+                experiment=experiment.name,
+                formulation=experiment.formulation,
+                repetition=None if run is None else run.repetition,
+                seed=None if run is None else run.seed,
+                status="no runs" if run is None else run.status,
+                generation=None if generation is None else generation.index,
+                generations=total,
+                best_speed=None if generation is None else generation.best_speed,
+                hypervolume=None if generation is None else generation.hypervolume,
+                started=None if run is None else run.started,
+                finished=None if run is None else run.finished,
+            )
+        )
+    return overview
+
+
+def export_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.DataFrame:
+    """One row per evaluated robot, its descriptors expanded into columns."""
+    query = (
+        select(
+            ExperimentModel.name,
+            ExperimentModel.formulation,
+            RunModel.repetition,
+            RobotModel.born,
+            RobotModel.id,
+            RobotModel.parents,
+            *(getattr(EvaluationModel, column) for column in _MEASURE_COLUMNS),
+            EvaluationModel.failure,
+            RobotModel.joints,
+            RobotModel.bricks,
+            RobotModel.size,
+            RobotModel.descriptors,
+        )
+        .join(RunModel, RunModel.experiment_id == ExperimentModel.id)
+        .join(RobotModel, RobotModel.run_id == RunModel.id)
+        .join(EvaluationModel, EvaluationModel.robot_id == RobotModel.id)
+        .order_by(ExperimentModel.name, RunModel.repetition, RobotModel.born, RobotModel.ordinal)
+    )
+    rows = session.execute(query.where(_only(experiment_ids))).all()
+    records = []
+    descriptor_rows = []
+    for row in rows:
+        values = list(row[:-1])
+        values[5] = ";".join(json.loads(values[5]))
+        records.append(values)
+        descriptor_rows.append(json.loads(row[-1]))
+    frame = _frame(records, EXPORT_COLUMNS)
+    return _with_descriptors(frame, descriptor_rows)
+
+
+def population_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.DataFrame:
+    """One row per (experiment, repetition, generation, member robot)."""
+    query = (
+        select(
+            ExperimentModel.name,
+            ExperimentModel.formulation,
+            RunModel.repetition,
+            PopulationModel.generation,
+            PopulationModel.position,
+            RobotModel.id,
+            RobotModel.born,
+            *(getattr(EvaluationModel, column) for column in _MEASURE_COLUMNS),
+            RobotModel.joints,
+            RobotModel.bricks,
+            RobotModel.size,
+        )
+        .join(RunModel, RunModel.experiment_id == ExperimentModel.id)
+        .join(PopulationModel, PopulationModel.run_id == RunModel.id)
+        .join(RobotModel, RobotModel.id == PopulationModel.robot_id)
+        .join(EvaluationModel, EvaluationModel.robot_id == RobotModel.id)
+        .order_by(
+            ExperimentModel.name,
+            RunModel.repetition,
+            PopulationModel.generation,
+            PopulationModel.position,
+        )
+    )
+    rows = session.execute(query.where(_only(experiment_ids))).all()
+    return _frame([list(row) for row in rows], POPULATION_COLUMNS)
+
+
+def generation_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.DataFrame:
+    """One row per stored generation of every run."""
+    query = (
+        select(
+            ExperimentModel.name,
+            ExperimentModel.formulation,
+            RunModel.repetition,
+            GenerationModel.index,
+            GenerationModel.hypervolume,
+            GenerationModel.median_speed,
+            GenerationModel.median_charge,
+            GenerationModel.best_speed,
+            GenerationModel.wall_time,
+            GenerationModel.evaluations,
+        )
+        .join(RunModel, RunModel.experiment_id == ExperimentModel.id)
+        .join(GenerationModel, GenerationModel.run_id == RunModel.id)
+        .order_by(ExperimentModel.name, RunModel.repetition, GenerationModel.index)
+    )
+    rows = session.execute(query.where(_only(experiment_ids))).all()
+    frame = pd.DataFrame([list(row) for row in rows], columns=list(GENERATION_COLUMNS))
+    for column in ("hypervolume", "median_speed", "median_charge", "best_speed", "wall_time"):
+        frame[column] = frame[column].astype(float)
+    return frame
+
+
+def _only(experiment_ids: Sequence[int] | None) -> ColumnElement[bool]:
+    """The condition that keeps the selected experiments (all when ``None``)."""
+    if experiment_ids is None:
+        return true()
+    return ExperimentModel.id.in_(list(experiment_ids))
+
+
+def _frame(records: list[list[Any]], columns: Sequence[str]) -> pd.DataFrame:
+    """A frame with stable dtypes, also when empty; NULL floats (stored NaN) become NaN."""
+    frame = pd.DataFrame(records, columns=list(columns))
+    for column in _FLOAT_COLUMNS:
+        frame[column] = frame[column].astype(float)
+    for column in ("depleted", "valid"):
+        frame[column] = frame[column].astype(bool)
+    for column in ("joints", "bricks", "size"):
+        # Nullable integers: a body without descriptors stays <NA> instead of turning float.
+        frame[column] = frame[column].astype("Int64")
+    return frame
+
+
+def _with_descriptors(frame: pd.DataFrame, descriptors: list[dict[str, Any]]) -> pd.DataFrame:
+    """Add one column per descriptor (in first-seen order) not already in the frame."""
+    names: dict[str, None] = {}
+    for row in descriptors:
+        names.update(dict.fromkeys(row))
+    columns = {}
+    for name in names:
+        if name in ("joints", "bricks", "size"):
+            continue  # already integer columns
+        column = name if name not in frame.columns else f"descriptor_{name}"
+        columns[column] = [float(row.get(name, float("nan"))) for row in descriptors]
+    if not columns:
+        return frame
+    return pd.concat([frame, pd.DataFrame(columns, index=frame.index)], axis=1)
+
+
+def _configured_generations(config_json: str) -> int | None:
+    try:
+        value = json.loads(config_json).get("evolution", {}).get("generations")
+    except (ValueError, AttributeError):
+        return None
+    return value if isinstance(value, int) else None

@@ -1,0 +1,158 @@
+"""The database schema: one SQLAlchemy 2.0 typed model per concept.
+
+JSON values (configs, genotypes, descriptors, statistics) are stored as text written with
+``json.dumps``, whose float formatting round-trips exactly; the measures the analysis
+filters on are real columns. Queries use only portable SQL, so the same schema serves a
+SQLite file and a PostgreSQL server.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from sqlalchemy import (
+    BigInteger,
+    Boolean,
+    DateTime,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+__all__ = [
+    "APPLICATION",
+    "SCHEMA_VERSION",
+    "Base",
+    "EvaluationModel",
+    "ExperimentModel",
+    "GenerationModel",
+    "MetaModel",
+    "PopulationModel",
+    "RobotModel",
+    "RunModel",
+]
+
+# Written into the meta table so that a database can be recognised as revolt's.
+APPLICATION = "revolt"
+# Bumped when the schema changes incompatibly; a newer file is refused, not migrated.
+SCHEMA_VERSION = 1
+
+
+class Base(DeclarativeBase):
+    """Declarative base of every revolt table."""
+
+
+class MetaModel(Base):
+    """Key/value facts about the database itself (``application``, ``schema_version``)."""
+
+    __tablename__ = "meta"
+
+    key: Mapped[str] = mapped_column(String(64), primary_key=True)
+    value: Mapped[str] = mapped_column(Text)
+
+
+class ExperimentModel(Base):
+    """One experiment: its name, formulation and the resolved config it was started with."""
+
+    __tablename__ = "experiment"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    name: Mapped[str] = mapped_column(String(200), unique=True)
+    formulation: Mapped[str] = mapped_column(String(32))
+    config: Mapped[str] = mapped_column(Text)
+    version: Mapped[str] = mapped_column(String(32))
+    created: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+
+
+class RunModel(Base):
+    """One repetition of an experiment."""
+
+    __tablename__ = "run"
+    __table_args__ = (UniqueConstraint("experiment_id", "repetition"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    experiment_id: Mapped[int] = mapped_column(ForeignKey("experiment.id"), index=True)
+    repetition: Mapped[int] = mapped_column(Integer)
+    # Seeds derived by SeedSequence fill 63 bits; BigInteger keeps them on PostgreSQL too.
+    seed: Mapped[int] = mapped_column(BigInteger)
+    status: Mapped[str] = mapped_column(String(16))
+    started: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    finished: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    # Number of committed generations (the initial population counts as one).
+    generations_done: Mapped[int] = mapped_column(Integer, default=0)
+
+
+class GenerationModel(Base):
+    """One committed generation of a run and its summary."""
+
+    __tablename__ = "generation"
+    __table_args__ = (UniqueConstraint("run_id", "index", name="uq_generation_run_index"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("run.id"))
+    index: Mapped[int] = mapped_column(Integer)
+    hypervolume: Mapped[float | None] = mapped_column(Float, nullable=True)
+    median_speed: Mapped[float | None] = mapped_column(Float, nullable=True)
+    median_charge: Mapped[float | None] = mapped_column(Float, nullable=True)
+    best_speed: Mapped[float | None] = mapped_column(Float, nullable=True)
+    stats: Mapped[str] = mapped_column(Text)
+    wall_time: Mapped[float] = mapped_column(Float)
+    evaluations: Mapped[int] = mapped_column(Integer)
+    committed: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+
+
+class RobotModel(Base):
+    """One individual: genotype, lineage and body descriptors."""
+
+    __tablename__ = "robot"
+    __table_args__ = (Index("ix_robot_run_born", "run_id", "born", "ordinal"),)
+
+    id: Mapped[str] = mapped_column(String(200), primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("run.id"))
+    born: Mapped[int] = mapped_column(Integer)
+    # Position among the robots born in the same generation: a stable export order.
+    ordinal: Mapped[int] = mapped_column(Integer)
+    genotype: Mapped[str] = mapped_column(Text)
+    parents: Mapped[str] = mapped_column(Text)
+    descriptors: Mapped[str] = mapped_column(Text)
+    joints: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    bricks: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    size: Mapped[int | None] = mapped_column(Integer, nullable=True)
+
+
+class EvaluationModel(Base):
+    """The measures of a robot's evaluation (one per robot).
+
+    Float measures are nullable because SQLite stores NaN as NULL; the store reads NULL
+    back as NaN. Measure keys without a column of their own are kept in ``extra``.
+    """
+
+    __tablename__ = "evaluation"
+
+    robot_id: Mapped[str] = mapped_column(ForeignKey("robot.id"), primary_key=True)
+    speed: Mapped[float | None] = mapped_column(Float, nullable=True)
+    remaining_charge: Mapped[float | None] = mapped_column(Float, nullable=True)
+    energy: Mapped[float | None] = mapped_column(Float, nullable=True)
+    balance: Mapped[float | None] = mapped_column(Float, nullable=True)
+    lifetime: Mapped[float | None] = mapped_column(Float, nullable=True)
+    depleted: Mapped[bool] = mapped_column(Boolean)
+    valid: Mapped[bool] = mapped_column(Boolean)
+    failure: Mapped[str | None] = mapped_column(Text, nullable=True)
+    final_pose: Mapped[str] = mapped_column(Text)
+    extra: Mapped[str] = mapped_column(Text, default="{}")
+
+
+class PopulationModel(Base):
+    """Membership: robot ``robot_id`` is at ``position`` in generation ``generation``."""
+
+    __tablename__ = "population"
+
+    run_id: Mapped[int] = mapped_column(ForeignKey("run.id"), primary_key=True)
+    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
+    position: Mapped[int] = mapped_column(Integer, primary_key=True)
+    robot_id: Mapped[str] = mapped_column(ForeignKey("robot.id"), index=True)

@@ -1,0 +1,117 @@
+"""Plain records that cross the store's boundary (no SQLAlchemy objects leak out)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from datetime import datetime
+from typing import Any
+
+__all__ = [
+    "MEASURE_KEYS",
+    "RUN_STATUSES",
+    "ExperimentRecord",
+    "RobotRecord",
+    "RobotRow",
+    "RunOverview",
+    "RunRecord",
+    "robot_id",
+]
+
+# Measures that have a column of their own; any other key is kept as JSON beside them.
+MEASURE_KEYS = (
+    "speed",
+    "remaining_charge",
+    "energy",
+    "balance",
+    "lifetime",
+    "depleted",
+    "valid",
+    "failure",
+    "final_pose",
+)
+
+RUN_STATUSES = ("running", "finished", "interrupted", "failed")
+
+
+def robot_id(experiment: str, repetition: int, generation: int, index: int) -> str:
+    """The stable id of the ``index``-th robot born in ``generation`` of a repetition.
+
+    It depends only on where the robot was born, so a resumed run writes exactly the ids an
+    uninterrupted one would.
+    """
+    return f"{experiment}-r{repetition}-g{generation}-i{index}"
+
+
+@dataclass(frozen=True)
+class RobotRow:
+    """One evaluated individual as stored: what a resume, an export or a replay needs.
+
+    ``measures`` has the keys of :data:`MEASURE_KEYS` (plus any extra keys the evaluation
+    produced); ``descriptors`` are the body's morphological descriptors.
+    """
+
+    id: str
+    genotype_json: str
+    parents: tuple[str, ...]
+    born: int
+    descriptors: dict[str, float] = field(default_factory=dict)
+    measures: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ExperimentRecord:
+    """A stored experiment with the resolved config it was created with."""
+
+    id: int
+    name: str
+    formulation: str
+    config: dict[str, Any]
+    version: str
+    created: datetime
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """A stored repetition of an experiment."""
+
+    id: int
+    experiment_id: int
+    repetition: int
+    seed: int
+    status: str
+    started: datetime
+    finished: datetime | None
+    generations_done: int
+
+
+@dataclass(frozen=True)
+class RobotRecord:
+    """A robot together with where it comes from and its experiment's config (for replay)."""
+
+    row: RobotRow
+    experiment: str
+    formulation: str
+    repetition: int
+    config: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class RunOverview:
+    """One line of ``revolt runs``: a run's status and progress.
+
+    ``generation`` is the index of the last committed generation (``None`` before the
+    initial population is stored) and ``generations`` the number the config asks for.
+    An experiment without runs yet has ``repetition`` ``None``.
+    """
+
+    experiment: str
+    formulation: str
+    repetition: int | None
+    seed: int | None
+    status: str
+    generation: int | None
+    generations: int | None
+    best_speed: float | None
+    hypervolume: float | None
+    started: datetime | None
+    finished: datetime | None

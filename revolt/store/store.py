@@ -1,0 +1,503 @@
+"""The store: everything revolt writes and reads, behind one object.
+
+The database is the only state of an experiment. The driver writes it one generation at a
+time (:meth:`Store.save_generation`, one transaction: robots, their evaluations, the
+population and the generation row together), so a run killed at any moment loses at most
+the generation in progress, and :meth:`Store.last_generation` gives back everything a
+resume needs. Analysis reads it through the frames in :mod:`revolt.store.frames`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from datetime import UTC, datetime
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from sqlalchemy import func, insert, select
+from sqlalchemy.exc import IntegrityError, SQLAlchemyError
+from sqlalchemy.orm import Session
+
+from revolt.errors import RevoltError, StoreError, UsageError
+from revolt.store import frames
+from revolt.store.engine import Engines, connect
+from revolt.store.models import (
+    EvaluationModel,
+    ExperimentModel,
+    GenerationModel,
+    PopulationModel,
+    RobotModel,
+    RunModel,
+)
+from revolt.store.records import (
+    MEASURE_KEYS,
+    RUN_STATUSES,
+    ExperimentRecord,
+    RobotRecord,
+    RobotRow,
+    RunOverview,
+    RunRecord,
+)
+
+__all__ = ["DEFAULT_DATABASE", "Store", "open_store"]
+
+DEFAULT_DATABASE = "results.db"
+_MAX_SEED = 2**63 - 1
+_FLOAT_MEASURES = ("speed", "remaining_charge", "energy", "balance", "lifetime")
+
+
+def open_store(url_or_path: str | Path = DEFAULT_DATABASE, create: bool = True) -> Store:
+    """Open a revolt database: a SQLite file path or any SQLAlchemy URL.
+
+    With ``create`` true a missing SQLite file (or an empty database) gets revolt's tables;
+    with ``create`` false (the read commands) it is a :class:`UsageError` instead, and
+    nothing is created. A database that is corrupt or not revolt's raises
+    :class:`StoreError` and is left untouched.
+    """
+    return Store(connect(url_or_path, create))
+
+
+class Store:
+    """A revolt database. Use :func:`open_store` to get one; close it when done."""
+
+    def __init__(self, engines: Engines) -> None:
+        self._engines = engines
+
+    @property
+    def label(self) -> str:
+        """The path or URL (password hidden) the store was opened from."""
+        return self._engines.label
+
+    def close(self) -> None:
+        """Release the database connections."""
+        self._engines.read.dispose()
+        self._engines.write.dispose()
+
+    def __enter__(self) -> Store:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    # --- experiments and runs --------------------------------------------------------------
+
+    def create_experiment(
+        self, name: str, formulation: str, config: Mapping[str, Any], version: str
+    ) -> int:
+        """Store a new experiment with its resolved config; return its id."""
+        model = ExperimentModel(
+            name=name,
+            formulation=formulation,
+            config=json.dumps(config, sort_keys=True),
+            version=version,
+            created=_now(),
+        )
+        with self._writing(f"experiment {name!r} already exists in {self.label}") as session:
+            session.add(model)
+            session.flush()
+            return model.id
+
+    def find_experiment(self, name: str) -> ExperimentRecord | None:
+        """The stored experiment called ``name``, or ``None``."""
+        with self._reading() as session:
+            model = session.scalars(
+                select(ExperimentModel).where(ExperimentModel.name == name)
+            ).first()
+            return None if model is None else _experiment_record(model)
+
+    def experiments(self) -> list[ExperimentRecord]:
+        """Every stored experiment, by name."""
+        with self._reading() as session:
+            models = session.scalars(select(ExperimentModel).order_by(ExperimentModel.name))
+            return [_experiment_record(model) for model in models]
+
+    def experiment_configs(self) -> dict[str, dict[str, Any]]:
+        """``{experiment name: stored config dict}`` for every experiment."""
+        return {record.name: record.config for record in self.experiments()}
+
+    def create_run(self, experiment_id: int, repetition: int, seed: int) -> int:
+        """Store a new repetition (status ``running``); return its id."""
+        if not 0 <= seed <= _MAX_SEED:
+            raise UsageError(f"seed {seed} cannot be stored: it must be in 0..{_MAX_SEED}")
+        model = RunModel(
+            experiment_id=experiment_id,
+            repetition=repetition,
+            seed=seed,
+            status="running",
+            started=_now(),
+            finished=None,
+            generations_done=0,
+        )
+        conflict = f"repetition {repetition} of experiment {experiment_id} already exists"
+        with self._writing(conflict) as session:
+            if session.get(ExperimentModel, experiment_id) is None:
+                raise UsageError(f"no experiment with id {experiment_id} in {self.label}")
+            session.add(model)
+            session.flush()
+            return model.id
+
+    def find_run(self, experiment_id: int, repetition: int) -> RunRecord | None:
+        """The stored repetition ``repetition`` of an experiment, or ``None``."""
+        with self._reading() as session:
+            model = session.scalars(
+                select(RunModel).where(
+                    RunModel.experiment_id == experiment_id, RunModel.repetition == repetition
+                )
+            ).first()
+            return None if model is None else _run_record(model)
+
+    def runs(self, experiment_id: int) -> list[RunRecord]:
+        """Every stored repetition of an experiment, by repetition."""
+        with self._reading() as session:
+            models = session.scalars(
+                select(RunModel)
+                .where(RunModel.experiment_id == experiment_id)
+                .order_by(RunModel.repetition)
+            )
+            return [_run_record(model) for model in models]
+
+    def set_run_status(self, run_id: int, status: str) -> None:
+        """Mark a run ``running``, ``finished``, ``interrupted`` or ``failed``.
+
+        Leaving ``running`` records the finish time; going back to it (a resume) clears it.
+        """
+        if status not in RUN_STATUSES:
+            raise UsageError(f"run status {status!r}; allowed: {', '.join(RUN_STATUSES)}")
+        with self._writing() as session:
+            run = self._run(session, run_id)
+            run.status = status
+            run.finished = None if status == "running" else _now()
+
+    # --- generations -----------------------------------------------------------------------
+
+    def save_generation(
+        self,
+        run_id: int,
+        index: int,
+        new_robots: Sequence[RobotRow],
+        population: Sequence[str],
+        hypervolume: float | None,
+        stats: Mapping[str, Any],
+        wall_time: float,
+        evaluations: int,
+    ) -> None:
+        """Commit one generation in ONE transaction: all of it is stored, or none of it.
+
+        ``new_robots`` are the robots born in this generation, with their measures;
+        ``population`` lists, in order, the ids of the generation's members (new ones or
+        survivors stored earlier in the same run). Generations must come in order 0, 1, ...
+        """
+        with self._writing(f"generation {index} of run {run_id} clashes with stored data") as s:
+            run = self._run(s, run_id)
+            last = s.scalar(
+                select(func.max(GenerationModel.index)).where(GenerationModel.run_id == run_id)
+            )
+            expected = 0 if last is None else last + 1
+            if index != expected:
+                raise StoreError(
+                    f"run {run_id}: generation {index} saved out of order, expected {expected}"
+                )
+            _insert_robots(s, run_id, index, new_robots)
+            speeds, charges = self._member_measures(s, run_id, index, population)
+            if population:
+                s.execute(insert(PopulationModel), _population_rows(run_id, index, population))
+            s.execute(
+                insert(GenerationModel),
+                [
+                    {
+                        "run_id": run_id,
+                        "index": index,
+                        "hypervolume": _optional_float(hypervolume),
+                        "median_speed": _median(speeds),
+                        "median_charge": _median(charges),
+                        "best_speed": _best(speeds),
+                        "stats": json.dumps(stats, sort_keys=True),
+                        "wall_time": float(wall_time),
+                        "evaluations": int(evaluations),
+                        "committed": _now(),
+                    }
+                ],
+            )
+            run.generations_done = index + 1
+
+    def last_generation(self, run_id: int) -> tuple[int, list[RobotRow]] | None:
+        """The last committed generation of a run: its index and its members, in order.
+
+        Each member comes with its genotype, parents, birth generation and measures, so a
+        resume can rebuild the population without evaluating anything again.
+        """
+        with self._reading() as session:
+            last = session.scalar(
+                select(func.max(GenerationModel.index)).where(GenerationModel.run_id == run_id)
+            )
+            if last is None:
+                return None
+            query = (
+                select(RobotModel, EvaluationModel)
+                .join(PopulationModel, PopulationModel.robot_id == RobotModel.id)
+                .join(EvaluationModel, EvaluationModel.robot_id == RobotModel.id)
+                .where(PopulationModel.run_id == run_id, PopulationModel.generation == last)
+                .order_by(PopulationModel.position)
+            )
+            return last, [_robot_row(robot, ev) for robot, ev in session.execute(query).tuples()]
+
+    def robot(self, robot_id: str) -> RobotRecord:
+        """One stored robot with its experiment's config (for replay and drawing)."""
+        with self._reading() as session:
+            query = (
+                select(RobotModel, EvaluationModel, RunModel, ExperimentModel)
+                .join(EvaluationModel, EvaluationModel.robot_id == RobotModel.id)
+                .join(RunModel, RunModel.id == RobotModel.run_id)
+                .join(ExperimentModel, ExperimentModel.id == RunModel.experiment_id)
+                .where(RobotModel.id == robot_id)
+            )
+            found = session.execute(query).tuples().first()
+            if found is None:
+                raise UsageError(f"no robot {robot_id!r} in {self.label}")
+            robot, evaluation, run, experiment = found
+            return RobotRecord(
+                row=_robot_row(robot, evaluation),
+                experiment=experiment.name,
+                formulation=experiment.formulation,
+                repetition=run.repetition,
+                config=json.loads(experiment.config),
+            )
+
+    # --- overviews and frames --------------------------------------------------------------
+
+    def runs_overview(self) -> list[RunOverview]:
+        """One entry per run (and per experiment without runs), for ``revolt runs``."""
+        with self._reading() as session:
+            return frames.runs_overview(session)
+
+    def export_frame(self, experiments: Sequence[str] | None = None) -> pd.DataFrame:
+        """One tidy row per evaluated robot; descriptors expanded to columns."""
+        with self._reading() as session:
+            return frames.export_frame(session, self._experiment_ids(session, experiments))
+
+    def population_frame(self, experiments: Sequence[str] | None = None) -> pd.DataFrame:
+        """One row per member of each stored generation, with its measures and body size."""
+        with self._reading() as session:
+            return frames.population_frame(session, self._experiment_ids(session, experiments))
+
+    def generation_frame(self, experiments: Sequence[str] | None = None) -> pd.DataFrame:
+        """One row per stored generation: hypervolume, medians, wall time, evaluations."""
+        with self._reading() as session:
+            return frames.generation_frame(session, self._experiment_ids(session, experiments))
+
+    # --- helpers ---------------------------------------------------------------------------
+
+    @contextmanager
+    def _reading(self) -> Iterator[Session]:
+        try:
+            with Session(self._engines.read) as session:
+                yield session
+        except SQLAlchemyError as exc:
+            raise StoreError(f"{self.label}: cannot read ({_first_line(exc)})") from None
+
+    @contextmanager
+    def _writing(self, conflict: str = "") -> Iterator[Session]:
+        """A session in one transaction, committed at the end or rolled back on any error."""
+        try:
+            with Session(self._engines.write, expire_on_commit=False) as session, session.begin():
+                yield session
+        except RevoltError:
+            raise
+        except IntegrityError as exc:
+            message = conflict or f"{self.label}: constraint violated"
+            raise StoreError(f"{message} ({_first_line(exc)})") from None
+        except SQLAlchemyError as exc:
+            raise StoreError(f"{self.label}: cannot write ({_first_line(exc)})") from None
+
+    def _run(self, session: Session, run_id: int) -> RunModel:
+        run = session.get(RunModel, run_id)
+        if run is None:
+            raise UsageError(f"no run with id {run_id} in {self.label}")
+        return run
+
+    def _member_measures(
+        self, session: Session, run_id: int, index: int, population: Sequence[str]
+    ) -> tuple[list[float], list[float]]:
+        """Speeds and charges of the members, checking each is a robot of this run."""
+        query = (
+            select(RobotModel.id, EvaluationModel.speed, EvaluationModel.remaining_charge)
+            .join(EvaluationModel, EvaluationModel.robot_id == RobotModel.id)
+            .where(RobotModel.run_id == run_id, RobotModel.id.in_(set(population)))
+        )
+        found = {rid: (speed, charge) for rid, speed, charge in session.execute(query).tuples()}
+        missing = [rid for rid in population if rid not in found]
+        if missing:
+            raise StoreError(
+                f"run {run_id}: generation {index} lists robots that are not stored in this "
+                f"run: {', '.join(missing[:5])}"
+            )
+        speeds = [_nan_if_none(found[rid][0]) for rid in population]
+        charges = [_nan_if_none(found[rid][1]) for rid in population]
+        return speeds, charges
+
+    def _experiment_ids(self, session: Session, names: Sequence[str] | None) -> list[int] | None:
+        if names is None:
+            return None
+        stored = dict(session.execute(select(ExperimentModel.name, ExperimentModel.id)).tuples())
+        for name in names:
+            if name not in stored:
+                known = ", ".join(sorted(stored)) or "none"
+                raise UsageError(f"no experiment {name!r} in {self.label}; stored: {known}")
+        return [stored[name] for name in names]
+
+
+# --- conversions ---------------------------------------------------------------------------
+
+
+def _insert_robots(session: Session, run_id: int, born: int, robots: Sequence[RobotRow]) -> None:
+    if not robots:
+        return
+    session.execute(
+        insert(RobotModel),
+        [_robot_values(run_id, born, ordinal, row) for ordinal, row in enumerate(robots)],
+    )
+    session.execute(insert(EvaluationModel), [_evaluation_values(row) for row in robots])
+
+
+def _robot_values(run_id: int, born: int, ordinal: int, row: RobotRow) -> dict[str, Any]:
+    if row.born != born:
+        raise ValueError(f"robot {row.id} is born in {row.born}, saved with generation {born}")
+    return {
+        "id": row.id,
+        "run_id": run_id,
+        "born": born,
+        "ordinal": ordinal,
+        "genotype": row.genotype_json,
+        "parents": json.dumps(list(row.parents)),
+        "descriptors": json.dumps(row.descriptors),
+        "joints": _optional_int(row.descriptors.get("joints")),
+        "bricks": _optional_int(row.descriptors.get("bricks")),
+        "size": _optional_int(row.descriptors.get("size")),
+    }
+
+
+def _evaluation_values(row: RobotRow) -> dict[str, Any]:
+    measures = row.measures
+    missing = [key for key in MEASURE_KEYS if key not in measures]
+    if missing:
+        raise ValueError(f"robot {row.id}: measures lack {', '.join(missing)}")
+    values: dict[str, Any] = {key: float(measures[key]) for key in _FLOAT_MEASURES}
+    values.update(
+        robot_id=row.id,
+        depleted=bool(measures["depleted"]),
+        valid=bool(measures["valid"]),
+        failure=None if measures["failure"] is None else str(measures["failure"]),
+        final_pose=json.dumps(_plain(measures["final_pose"])),
+        extra=json.dumps({k: _plain(v) for k, v in measures.items() if k not in MEASURE_KEYS}),
+    )
+    return values
+
+
+def _robot_row(robot: RobotModel, evaluation: EvaluationModel) -> RobotRow:
+    measures: dict[str, Any] = {
+        "speed": _nan_if_none(evaluation.speed),
+        "remaining_charge": _nan_if_none(evaluation.remaining_charge),
+        "energy": _nan_if_none(evaluation.energy),
+        "balance": _nan_if_none(evaluation.balance),
+        "lifetime": _nan_if_none(evaluation.lifetime),
+        "depleted": bool(evaluation.depleted),
+        "valid": bool(evaluation.valid),
+        "failure": evaluation.failure,
+        "final_pose": json.loads(evaluation.final_pose),
+    }
+    measures.update(json.loads(evaluation.extra))
+    return RobotRow(
+        id=robot.id,
+        genotype_json=robot.genotype,
+        parents=tuple(json.loads(robot.parents)),
+        born=robot.born,
+        descriptors=json.loads(robot.descriptors),
+        measures=measures,
+    )
+
+
+def _population_rows(run_id: int, index: int, population: Sequence[str]) -> list[dict[str, Any]]:
+    return [
+        {"run_id": run_id, "generation": index, "position": position, "robot_id": rid}
+        for position, rid in enumerate(population)
+    ]
+
+
+def _experiment_record(model: ExperimentModel) -> ExperimentRecord:
+    return ExperimentRecord(
+        id=model.id,
+        name=model.name,
+        formulation=model.formulation,
+        config=json.loads(model.config),
+        version=model.version,
+        created=model.created,
+    )
+
+
+def _run_record(model: RunModel) -> RunRecord:
+    return RunRecord(
+        id=model.id,
+        experiment_id=model.experiment_id,
+        repetition=model.repetition,
+        seed=model.seed,
+        status=model.status,
+        started=model.started,
+        finished=model.finished,
+        generations_done=model.generations_done,
+    )
+
+
+def _plain(value: Any) -> Any:
+    """numpy scalars and arrays, tuples -> JSON-ready Python values."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _median(values: Sequence[float]) -> float | None:
+    finite = [v for v in values if not math.isnan(v)]
+    return float(np.median(finite)) if finite else None
+
+
+def _best(values: Sequence[float]) -> float | None:
+    finite = [v for v in values if not math.isnan(v)]
+    return max(finite) if finite else None
+
+
+def _optional_float(value: float | None) -> float | None:
+    return None if value is None else float(value)
+
+
+def _optional_int(value: Any) -> int | None:
+    return None if value is None else round(float(value))
+
+
+def _nan_if_none(value: float | None) -> float:
+    # SQLite stores NaN as NULL; the measures are never genuinely absent.
+    return math.nan if value is None else float(value)
+
+
+def _now() -> datetime:
+    return datetime.now(UTC)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(getattr(exc, "orig", None) or exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
