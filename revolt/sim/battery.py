@@ -1,0 +1,89 @@
+"""Battery accounting (paper section 2.2): pure functions, no simulator.
+
+Each physics step a servo delivers mechanical power torque x angular velocity. The paper
+counts only positive work, ``dC = sum_j max(0, M_j w_j) dt``; the original code counted
+``|M_j w_j| dt`` (braking too), available as ``power="absolute"``. The velocity is the
+mid-step one, ``(v_prev + v) / 2``: the end-of-step velocity overstates positive work by
+O(dt), while the mid-step one matches the change of kinetic energy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+from revolt.errors import ConfigError
+
+#: One joint state as PyBullet's ``getJointStates`` returns it:
+#: (position, velocity, reaction forces, applied motor torque).
+JointState = tuple[float, float, tuple[float, ...], float]
+
+#: ``meter(states, v_prev) -> joules / dt``; updates ``v_prev`` in place.
+Meter = Callable[[Sequence[JointState], list[float]], float]
+
+
+def step_work(
+    torques: Sequence[float],
+    v_prev: Sequence[float],
+    v: Sequence[float],
+    dt: float,
+    power: str = "positive",
+) -> float:
+    """Energy in J drawn by all servos over one step of ``dt`` seconds.
+
+    ``torques`` are the motors' applied torques of the step, ``v_prev`` and ``v`` the joint
+    velocities at its start and end.
+    """
+    mode = _mode(power)
+    total = 0.0
+    for tau, v0, v1 in zip(torques, v_prev, v, strict=True):
+        p = tau * (v0 + v1) * 0.5
+        total += abs(p) if mode == "absolute" else max(0.0, p)
+    return total * dt
+
+
+def make_meter(power: str) -> Meter:
+    """The per-step form of :func:`step_work` used by the simulation's hot loop.
+
+    It reads PyBullet joint-state tuples directly (no copies), returns the step's work
+    divided by ``dt`` (the caller multiplies once) and stores the end velocities into
+    ``v_prev`` for the next step.
+    """
+    if _mode(power) == "absolute":
+        return _absolute_meter
+    return _positive_meter
+
+
+def _positive_meter(states: Sequence[JointState], v_prev: list[float]) -> float:
+    total = 0.0
+    for k, state in enumerate(states):
+        v = state[1]
+        p = state[3] * (v + v_prev[k])
+        if p > 0.0:
+            total += p
+        v_prev[k] = v
+    return total * 0.5
+
+
+def _absolute_meter(states: Sequence[JointState], v_prev: list[float]) -> float:
+    total = 0.0
+    for k, state in enumerate(states):
+        v = state[1]
+        total += abs(state[3] * (v + v_prev[k]))
+        v_prev[k] = v
+    return total * 0.5
+
+
+def _mode(power: str) -> str:
+    if power not in ("positive", "absolute"):
+        raise ConfigError("power", f"must be 'positive' or 'absolute' (got {power!r})")
+    return power
+
+
+def discharge(capacity: float, work: float) -> tuple[float, float, bool]:
+    """Energy used, remaining charge and depletion after ``work`` J was demanded.
+
+    The battery cannot deliver more than it holds: the last step is cut at what was left,
+    so ``energy + remaining == capacity`` and the remaining charge is never negative.
+    """
+    energy = min(capacity, max(0.0, work))
+    return energy, capacity - energy, work >= capacity

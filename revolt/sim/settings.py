@@ -1,0 +1,101 @@
+"""Settings of one simulated evaluation."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from revolt.errors import ConfigError
+
+POWER_MODES = ("positive", "absolute")
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """How one robot is simulated: time, physics, servo, battery and exploit bounds.
+
+    The defaults follow the paper (60 s of simulated time, a 5 ms step, controller and
+    battery at 8 Hz, poses at 5 Hz, ground friction 1, a 10 J battery counting only
+    positive work). Control and sampling happen on whole physics steps: a rate is rounded
+    to the nearest number of steps per period (8 Hz at 5 ms is exactly 25 steps).
+
+    The last two fields are the physical bounds that catch simulator exploits, checked at
+    every control step: a core higher than ``max_core_height`` (m) or moving faster than
+    ``max_core_speed`` (m/s) cannot come from 0.18 N m hobby servos, so such a run is
+    marked invalid instead of being rewarded. Flipping robots with long limbs really do
+    toss their core about: over 60 random robots the core reached 0.26 m and 1.9 m/s at
+    worst, so the bounds sit well above that while a solver blow-up (tens of m/s, or NaN)
+    is still caught.
+    """
+
+    duration: float = 60.0
+    timestep: float = 0.005
+    control_hz: float = 8.0
+    sample_hz: float = 5.0
+    capacity: float = 10.0
+    power: str = "positive"
+    solver_iterations: int = 50
+    friction: float = 1.0
+    drop_height: float = 0.005
+    max_core_height: float = 0.5
+    max_core_speed: float = 5.0
+
+    def __post_init__(self) -> None:
+        _check_range("duration", self.duration, 0.0, 3600.0, "s")
+        _check_range("timestep", self.timestep, 1e-4, 0.05, "s")
+        _check_rate("control_hz", self.control_hz, self.timestep)
+        _check_rate("sample_hz", self.sample_hz, self.timestep)
+        _check_range("capacity", self.capacity, 0.0, 1e6, "J")
+        if self.power not in POWER_MODES:
+            raise ConfigError("power", f"must be 'positive' or 'absolute' (got {self.power!r})")
+        if isinstance(self.solver_iterations, bool) or not isinstance(self.solver_iterations, int):
+            raise ConfigError(
+                "solver_iterations", f"must be an integer (got {self.solver_iterations!r})"
+            )
+        if not 1 <= self.solver_iterations <= 1000:
+            raise ConfigError(
+                "solver_iterations", f"must be in [1, 1000] (got {self.solver_iterations})"
+            )
+        _check_range("friction", self.friction, 0.0, 10.0, "", closed_low=True)
+        _check_range("drop_height", self.drop_height, 0.0, 1.0, "m", closed_low=True)
+        _check_range("max_core_height", self.max_core_height, 0.0, 100.0, "m")
+        _check_range("max_core_speed", self.max_core_speed, 0.0, 1000.0, "m/s")
+
+    @property
+    def steps(self) -> int:
+        """Number of physics steps of a full-length run."""
+        return max(1, round(self.duration / self.timestep))
+
+    @property
+    def control_every(self) -> int:
+        """Physics steps between two controller (and check) updates."""
+        return max(1, round(1.0 / (self.control_hz * self.timestep)))
+
+    @property
+    def sample_every(self) -> int:
+        """Physics steps between two pose samples for the balance."""
+        return max(1, round(1.0 / (self.sample_hz * self.timestep)))
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _check_range(
+    key: str, value: float, low: float, high: float, unit: str, closed_low: bool = False
+) -> None:
+    """Raise ConfigError unless ``low < value <= high`` (``low <= value`` if closed)."""
+    bracket = "[" if closed_low else "("
+    allowed = f"a number in {bracket}{low:g}, {high:g}]{' ' + unit if unit else ''}"
+    if not _is_number(value) or not math.isfinite(value):
+        raise ConfigError(key, f"must be {allowed} (got {value!r})")
+    above_low = value >= low if closed_low else value > low
+    if not (above_low and value <= high):
+        raise ConfigError(key, f"must be {allowed} (got {value!r})")
+
+
+def _check_rate(key: str, hz: float, timestep: float) -> None:
+    """A rate must be positive and not faster than the physics step."""
+    _check_range(key, hz, 0.0, 1e4, "Hz")
+    if hz * timestep > 1.0 + 1e-9:
+        raise ConfigError(key, f"must be at most 1 / timestep = {1.0 / timestep:g} Hz (got {hz!r})")
