@@ -16,6 +16,14 @@ from revolt import __version__
 from revolt.errors import RevoltError
 
 
+class _RuntimeFailure(click.ClickException):
+    exit_code = 1
+
+
+class _UsageFailure(click.ClickException):
+    exit_code = 2
+
+
 class RevoltGroup(click.Group):
     """A Click group that maps library errors onto Click's one-line error output."""
 
@@ -23,9 +31,8 @@ class RevoltGroup(click.Group):
         try:
             return super().invoke(ctx)
         except RevoltError as exc:
-            error = click.ClickException(str(exc))
-            error.exit_code = exc.exit_code
-            raise error from None
+            failure = _UsageFailure if exc.exit_code == 2 else _RuntimeFailure
+            raise failure(str(exc)) from None
 
 
 @click.group(cls=RevoltGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -39,9 +46,18 @@ def cli() -> None:
 
 def _register() -> None:
     # Each command owns its module; importing them here keeps the group the only registry.
-    from revolt.cli import sample
+    from revolt.cli import evolve, sample
 
     cli.add_command(sample.sample)
+    cli.add_command(evolve.evolve)
+
+    from revolt.cli import runs
+
+    cli.add_command(runs.runs)
+
+    from revolt.cli import export
+
+    cli.add_command(export.export)
 
 
 _register()

@@ -1,0 +1,92 @@
+"""`revolt evolve`: run the experiments of a config file into the database."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+from rich.console import Console
+
+from revolt.cli.options import db_option
+from revolt.cli.progress import ProgressDisplay
+from revolt.config import load_config
+from revolt.executor import open_executor
+from revolt.experiment import run_experiments
+from revolt.store import open_store
+
+
+@click.command()
+@click.option(
+    "--config",
+    "config_path",
+    type=click.Path(path_type=Path),
+    default="experiments.toml",
+    show_default=True,
+    help="Experiments file (TOML).",
+)
+@click.option("--profile", default="paper", show_default=True, help="Profile of the config.")
+@click.option(
+    "--experiment",
+    "experiments",
+    multiple=True,
+    help="Run only this experiment (repeatable). Default: all of them.",
+)
+@db_option
+@click.option("--workers", type=int, default=None, help="Worker processes (default: config).")
+@click.option("--seed", type=int, default=None, help="Experiment seed (default: config).")
+@click.option(
+    "--executor",
+    "executor_kind",
+    type=click.Choice(["pool", "ray"]),
+    default=None,
+    help="Where evaluations run (default: config).",
+)
+@click.option("--address", default=None, help="Ray cluster address (with --executor ray).")
+@click.option("--resume", is_flag=True, help="Continue experiments already in the database.")
+@click.option("--quiet", is_flag=True, help="Plain log lines instead of the live display.")
+def evolve(
+    config_path: Path,
+    profile: str,
+    experiments: tuple[str, ...],
+    db: str,
+    workers: int | None,
+    seed: int | None,
+    executor_kind: str | None,
+    address: str | None,
+    resume: bool,
+    quiet: bool,
+) -> None:
+    """Evolve robots for every selected experiment and repetition.
+
+    Each generation is committed in one transaction; after a crash or Ctrl-C, run the same
+    command with --resume to continue from the last committed generation.
+
+    Example: revolt evolve --config experiments.toml --profile quick --workers 2
+    """
+    overrides: dict[str, Any] = {}
+    if seed is not None:
+        overrides["seed"] = seed
+    executor_overrides = {"workers": workers, "kind": executor_kind, "address": address}
+    executor_overrides = {k: v for k, v in executor_overrides.items() if v is not None}
+    if executor_overrides:
+        overrides["executor"] = executor_overrides
+    configs = load_config(config_path, profile, list(experiments) or None, overrides)
+
+    console = Console(highlight=False)
+    with open_store(db) as store:
+        try:
+            with (
+                open_executor(configs[0].executor) as executor,
+                ProgressDisplay(console, live=not quiet) as display,
+            ):
+                run_experiments(configs, store, executor, resume=resume, on_progress=display)
+        except KeyboardInterrupt:
+            click.echo(
+                "Interrupted: every committed generation is kept; "
+                "run the same command with --resume to continue.",
+                err=True,
+            )
+            sys.exit(130)
+    click.echo(f"Done: {', '.join(c.name for c in configs)} stored in {db}")
