@@ -59,6 +59,10 @@ def _register() -> None:
 
     cli.add_command(export.export)
 
+    from revolt.cli import analyze
+
+    cli.add_command(analyze.analyze)
+
 
 _register()
 

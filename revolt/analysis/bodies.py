@@ -1,0 +1,80 @@
+"""Drawing a Pareto front's bodies: each robot rebuilt from its stored genotype."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+from revolt.body import BodyLimits, Robot, develop, draw_body
+from revolt.errors import UsageError
+from revolt.genotype import from_json
+
+COLUMNS = 8  # bodies per row; snakes are long, so more would shrink them to lines
+
+
+def rebuild(genotype_json: str, config: Mapping[str, Any]) -> Robot:
+    """Develop a stored genotype with its experiment's body limits and rewriting depth.
+
+    Only keys that ``BodyLimits`` knows are passed on, so a config written by another
+    version with extra keys still draws.
+    """
+    body = config.get("body", {})
+    names = {f.name for f in dataclasses.fields(BodyLimits)}
+    limits = BodyLimits(**{k: v for k, v in body.items() if k in names})
+    iterations = int(config.get("genotype", {}).get("iterations", 3))
+    return develop(from_json(genotype_json), limits, iterations)
+
+
+def draw_front(
+    front: pd.DataFrame, genotypes: Mapping[str, str], configs: Mapping[str, Mapping[str, Any]]
+) -> Figure:
+    """One block of drawings per experiment, fastest robot first, titled with its speed.
+
+    ``front`` has columns ``experiment``, ``robot_id`` and ``speed`` in drawing order.
+    """
+    names = sorted(str(n) for n in front["experiment"].unique())
+    if not names:
+        raise UsageError("figure bodies: no final-generation robots to draw")
+    columns = min(COLUMNS, max(int((front["experiment"] == n).sum()) for n in names))
+    heights = [math.ceil(int((front["experiment"] == n).sum()) / columns) for n in names]
+    fig = Figure(
+        figsize=(1.6 * columns, 1.9 * sum(heights) + 0.5 * len(names)), layout="constrained"
+    )
+    blocks = fig.subfigures(len(names), 1, squeeze=False, height_ratios=heights)[:, 0]
+    for block, exp, rows in zip(blocks, names, heights, strict=True):
+        robots = front[front["experiment"] == exp]
+        block.suptitle(f"{exp}: final Pareto front ({len(robots)} robots, fastest first)")
+        axes = block.subplots(rows, columns, squeeze=False).ravel()
+        for ax in axes:
+            ax.set_axis_off()
+        for ax, (_, robot) in zip(axes, robots.iterrows(), strict=False):
+            robot_id = str(robot["robot_id"])
+            if robot_id not in genotypes:
+                raise UsageError(f"figure bodies: no genotype stored for robot {robot_id}")
+            built = rebuild(genotypes[robot_id], configs.get(exp, {}))
+            draw_body(built.body, ax)
+            ax.set_aspect("equal")
+            ax.set_axis_off()
+            ax.set_title(f"{float(robot['speed']):.2f} cm/s", fontsize=8)
+    _same_scale([ax for block in blocks for ax in block.axes if ax.patches])
+    return fig
+
+
+def _same_scale(axes: list[Any]) -> None:
+    # One grid cell should look the same size in every drawing, so that a small robot
+    # reads as small: give every axes the span of the largest body, centred on its own.
+    if not axes:
+        return
+    width = max(abs(b - a) for a, b in (ax.get_xlim() for ax in axes))
+    height = max(abs(b - a) for a, b in (ax.get_ylim() for ax in axes))
+    for ax in axes:
+        x0, x1 = ax.get_xlim()
+        y0, y1 = ax.get_ylim()
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        ax.set_xlim(cx - width / 2, cx + width / 2)
+        ax.set_ylim(cy - height / 2, cy + height / 2)

@@ -1,0 +1,312 @@
+"""The paper's figures (and a hypervolume plot) as functions of the analysis frames.
+
+Each figure function returns a :class:`FigureResult`: the matplotlib figure and the frame
+of exactly what it plots, so the numbers can be checked and saved beside the image.
+Figures are built on ``matplotlib.figure.Figure`` directly, never through pyplot, so they
+render headless (Agg) and leave no global state behind.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+from revolt.analysis.data import (
+    AnalysisData,
+    battery_experiment,
+    final_generation,
+    require_experiments,
+)
+from revolt.analysis.stats import quartile_summary
+from revolt.errors import UsageError
+from revolt.evolution import hypervolume_2d, non_dominated_ranks
+
+FIGURE_FORMATS = ("png", "pdf", "svg")
+DEFAULT_THRESHOLD = 7.0  # cm/s, the paper's "acceptable speed"
+DEFAULT_MAX_BODIES = 40  # per experiment; a larger front is cut to its fastest robots
+PARETO_COLOUR = "red"
+OTHER_COLOUR = "0.6"
+
+
+@dataclass(frozen=True)
+class FigureOptions:
+    """Choices a figure may use; the defaults follow the paper."""
+
+    threshold: float = DEFAULT_THRESHOLD
+    generation: int | None = None
+    battery: str | None = None
+    max_bodies: int = DEFAULT_MAX_BODIES
+
+
+@dataclass(frozen=True)
+class FigureResult:
+    """A rendered figure, the data it plots, and notes on what was left out."""
+
+    name: str
+    figure: Figure
+    data: pd.DataFrame
+    notes: tuple[str, ...] = ()
+
+
+def _colours(names: list[str]) -> dict[str, str]:
+    # A fixed order of names gives each experiment the same colour in every figure.
+    palette = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink"]
+    return {name: palette[i % len(palette)] for i, name in enumerate(names)}
+
+
+def _quartile_plot(
+    name: str, summary: pd.DataFrame, ylabel: str, title: str, x: str = "generation"
+) -> FigureResult:
+    fig = Figure(figsize=(7, 4.5), layout="constrained")
+    ax = fig.add_subplot()
+    names = sorted(str(n) for n in summary["experiment"].unique())
+    colours = _colours(names)
+    for exp in names:
+        rows = summary[summary["experiment"] == exp]
+        ax.plot(rows[x], rows["median"], color=colours[exp], label=f"{exp} (median)")
+        ax.fill_between(rows[x], rows["q1"], rows["q3"], color=colours[exp], alpha=0.25)
+    ax.set_xlabel(x.capitalize())
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend()
+    ax.grid(alpha=0.3)
+    return FigureResult(name, fig, summary)
+
+
+def speed_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
+    """Median and quartile band of speed per generation, over all robots of all runs."""
+    require_experiments(data, "figure speed", minimum=2)
+    summary = quartile_summary(data.population, "speed", ["experiment", "generation"])
+    return _quartile_plot(
+        "speed", summary, "Speed (cm/s)", "Speed per generation (median, 1st-3rd quartile)"
+    )
+
+
+def battery_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
+    """Median and quartile band of remaining charge per generation."""
+    require_experiments(data, "figure battery", minimum=2)
+    summary = quartile_summary(data.population, "remaining_charge", ["experiment", "generation"])
+    return _quartile_plot(
+        "battery",
+        summary,
+        "Remaining charge (J)",
+        "Remaining battery per generation (median, 1st-3rd quartile)",
+    )
+
+
+def balance_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
+    """Per-generation median balance against median speed, one line per experiment.
+
+    The dashed vertical line marks the battery experiment's highest median speed: up to
+    there, both experiments have generations of comparable speed.
+    """
+    require_experiments(data, "figure balance", minimum=2)
+    by = ["experiment", "generation"]
+    medians = data.population.groupby(by, sort=True)[["speed", "balance"]].median()
+    frame = medians.reset_index().rename(
+        columns={"speed": "speed_median", "balance": "balance_median"}
+    )
+    reference = battery_experiment(data, options.battery)
+    notes: tuple[str, ...] = ()
+    line = math.nan
+    if reference is None:
+        notes = ("no NSGA-II experiment: no reference speed line",)
+    else:
+        line = float(frame.loc[frame["experiment"] == reference, "speed_median"].max())
+    frame["reference_speed"] = line
+    fig = Figure(figsize=(7, 4.5), layout="constrained")
+    ax = fig.add_subplot()
+    names = sorted(str(n) for n in frame["experiment"].unique())
+    colours = _colours(names)
+    for exp in names:
+        rows = frame[frame["experiment"] == exp]
+        ax.plot(
+            rows["speed_median"], rows["balance_median"], "o-", ms=3, color=colours[exp], label=exp
+        )
+    if not math.isnan(line):
+        ax.axvline(line, color="black", ls="--", lw=1, label=f"max median speed of {reference}")
+    ax.set_xlabel("Median speed (cm/s)")
+    ax.set_ylabel("Median balance")
+    ax.set_title("Balance against speed (per-generation medians)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    return FigureResult("balance", fig, frame, notes)
+
+
+def pareto_points(data: AnalysisData, generation: int | None = None) -> pd.DataFrame:
+    """Final-generation robots of all runs with a ``non_dominated`` flag per experiment.
+
+    Speed and remaining charge are both maximised; the front is taken over the pooled
+    robots of all repetitions, as in the paper.
+    """
+    final = final_generation(data, generation)
+    columns = ["experiment", "repetition", "generation", "robot_id", "speed", "remaining_charge"]
+    extra = [c for c in ("joints", "bricks") if c in final.columns]
+    parts = []
+    for _, rows in final.groupby("experiment", sort=True):
+        rows = rows[columns + extra].dropna(subset=["speed", "remaining_charge"]).copy()
+        objectives = rows[["speed", "remaining_charge"]].to_numpy(dtype=float)
+        rows["non_dominated"] = non_dominated_ranks(objectives) == 0
+        parts.append(rows)
+    return pd.concat(parts, ignore_index=True)
+
+
+def pareto_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
+    """Remaining charge against speed of the final robots, non-dominated ones in red."""
+    points = pareto_points(data, options.generation)
+    names = sorted(str(n) for n in points["experiment"].unique())
+    fig = Figure(figsize=(4.5 * len(names), 4.2), layout="constrained")
+    axes = fig.subplots(1, len(names), squeeze=False, sharey=True)[0]
+    for ax, exp in zip(axes, names, strict=True):
+        rows = points[points["experiment"] == exp]
+        front = rows[rows["non_dominated"]]
+        rest = rows[~rows["non_dominated"]]
+        ax.scatter(rest["speed"], rest["remaining_charge"], s=12, color=OTHER_COLOUR, label="other")
+        ax.scatter(
+            front["speed"],
+            front["remaining_charge"],
+            s=18,
+            color=PARETO_COLOUR,
+            label="non-dominated",
+        )
+        generation = int(rows["generation"].iloc[0])
+        ax.set_title(f"{exp}, generation {generation}")
+        ax.set_xlabel("Speed (cm/s)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("Remaining charge (J)")
+    axes[0].legend()
+    return FigureResult("pareto", fig, points)
+
+
+def size_speed_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
+    """Joints against speed of the final robots, with the speed threshold as a dashed line."""
+    require_experiments(data, "figure size-speed", minimum=2)
+    final = final_generation(data, options.generation)
+    frame = final[["experiment", "repetition", "generation", "robot_id", "speed", "joints"]].copy()
+    frame["above_threshold"] = frame["speed"] > options.threshold
+    fig = Figure(figsize=(7, 4.5), layout="constrained")
+    ax = fig.add_subplot()
+    names = sorted(str(n) for n in frame["experiment"].unique())
+    colours = _colours(names)
+    for exp in names:
+        rows = frame[frame["experiment"] == exp]
+        ax.scatter(rows["speed"], rows["joints"], s=14, alpha=0.5, color=colours[exp], label=exp)
+    ax.axvline(options.threshold, color="black", ls="--", lw=1, label=f"{options.threshold:g} cm/s")
+    ax.set_xlabel("Speed (cm/s)")
+    ax.set_ylabel("Joints")
+    ax.set_title("Joints against speed, final generation")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    return FigureResult("size-speed", fig, frame)
+
+
+def hypervolume_frame(data: AnalysisData) -> pd.DataFrame:
+    """Hypervolume per run and generation: the stored value, else one computed here.
+
+    A stored value is what evolution measured; where it is missing, the hypervolume of
+    the valid members' speed and remaining charge is computed from the experiment's
+    ``evolution.hypervolume_reference`` (default (0, 0)), as evolution would have done.
+    """
+    by = ["experiment", "repetition", "generation"]
+    stored = data.generations[[*by, "hypervolume"]]
+    members = data.population.dropna(subset=["speed", "remaining_charge"])
+    if "valid" in members.columns:
+        members = members[members["valid"].astype(bool)]
+    rows = []
+    for key, group in members.groupby(by, sort=True):
+        reference = _hypervolume_reference(data.configs.get(str(key[0]), {}))
+        objectives = group[["speed", "remaining_charge"]].to_numpy(dtype=float)
+        rows.append((*key, hypervolume_2d(objectives, reference)))
+    computed = pd.DataFrame(rows, columns=[*by, "computed"])
+    merged = computed.merge(stored, on=by, how="outer")
+    merged["hypervolume"] = merged["hypervolume"].astype(float).fillna(merged["computed"])
+    return merged[[*by, "hypervolume"]].dropna().sort_values(by, ignore_index=True)
+
+
+def _hypervolume_reference(config: Mapping[str, Any]) -> tuple[float, float]:
+    evolution = config.get("evolution", {})
+    reference = evolution.get("hypervolume_reference", (0.0, 0.0))
+    return float(reference[0]), float(reference[1])
+
+
+def hypervolume_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
+    """Median and quartiles over repetitions of the hypervolume per generation."""
+    require_experiments(data, "figure hypervolume")
+    summary = quartile_summary(hypervolume_frame(data), "hypervolume", ["experiment", "generation"])
+    return _quartile_plot(
+        "hypervolume",
+        summary,
+        "Hypervolume (speed x charge)",
+        "Hypervolume per generation (median, 1st-3rd quartile over runs)",
+    )
+
+
+def bodies_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
+    """Top-down drawings of each experiment's final Pareto front, fastest first."""
+    from revolt.analysis.bodies import draw_front  # needs the body model; imported late
+
+    points = pareto_points(data, options.generation)
+    front = points[points["non_dominated"]].sort_values(
+        ["experiment", "speed"], ascending=[True, False], ignore_index=True
+    )
+    notes = []
+    kept = []
+    for exp, rows in front.groupby("experiment", sort=True):
+        if len(rows) > options.max_bodies:
+            notes.append(f"{exp}: drew the {options.max_bodies} fastest of {len(rows)} robots")
+        kept.append(rows.head(options.max_bodies))
+    front = pd.concat(kept, ignore_index=True)
+    front["order"] = front.groupby("experiment").cumcount() + 1
+    genotypes = data.genotypes(list(front["robot_id"]))
+    fig = draw_front(front, genotypes, data.configs)
+    return FigureResult("bodies", fig, front, tuple(notes))
+
+
+FigureFunction = Callable[[AnalysisData, FigureOptions], FigureResult]
+
+FIGURES: Mapping[str, FigureFunction] = {
+    "speed": speed_figure,
+    "battery": battery_figure,
+    "balance": balance_figure,
+    "pareto": pareto_figure,
+    "bodies": bodies_figure,
+    "size-speed": size_speed_figure,
+    "hypervolume": hypervolume_figure,
+}
+
+
+def make_figure(
+    name: str, data: AnalysisData, options: FigureOptions | None = None
+) -> FigureResult:
+    """Build the figure called ``name`` (one of :data:`FIGURES`)."""
+    if name not in FIGURES:
+        raise UsageError(f"unknown figure {name} (choose from {', '.join(FIGURES)})")
+    return FIGURES[name](data, options or FigureOptions())
+
+
+def save_figure(result: FigureResult, path: Path, fmt: str = "png") -> tuple[Path, Path]:
+    """Write the figure to ``path`` in ``fmt`` and its data as CSV with the same stem."""
+    if fmt not in FIGURE_FORMATS:
+        raise UsageError(f"unknown figure format {fmt} (choose from {', '.join(FIGURE_FORMATS)})")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    image = path.with_suffix(f".{fmt}")
+    table = path.with_suffix(".csv")
+    result.figure.savefig(image, format=fmt, dpi=150)
+    result.data.to_csv(table, index=False)
+    return image, table
+
+
+def describe(options: FigureOptions) -> dict[str, Any]:
+    """The options as a plain dict, for the report."""
+    return {
+        "threshold": options.threshold,
+        "generation": options.generation,
+        "battery": options.battery,
+        "max_bodies": options.max_bodies,
+    }

@@ -1,0 +1,41 @@
+"""Database -> analysis frames: the only part of the analysis that touches the store."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+from revolt.analysis.data import AnalysisData, GenotypeLookup
+from revolt.errors import UsageError
+from revolt.store import Store
+
+
+def load_analysis(store: Store, experiments: Sequence[str] = ()) -> AnalysisData:
+    """Read the frames of ``experiments`` (all when empty) from an open store.
+
+    An unknown experiment name or an experiment without a stored generation is a
+    UsageError naming it. Genotypes are fetched later, only for the robots a figure
+    draws, so the store must stay open while figures are made.
+    """
+    configs = store.experiment_configs()
+    unknown = [name for name in experiments if name not in configs]
+    if unknown:
+        available = ", ".join(sorted(configs)) or "none"
+        raise UsageError(
+            f"no experiment named {', '.join(unknown)} in {store.label} (available: {available})"
+        )
+    names = list(experiments) or None
+    population = store.population_frame(names)
+    generations = store.generation_frame(names)
+    stored = set(population["experiment"])
+    empty = [name for name in (names or sorted(configs)) if name not in stored]
+    if names and empty:
+        raise UsageError(f"experiment {', '.join(empty)} has no stored generation in {store.label}")
+    chosen = {k: v for k, v in configs.items() if names is None or k in names}
+    return AnalysisData(population, generations, chosen, genotypes=_genotype_lookup(store))
+
+
+def _genotype_lookup(store: Store) -> GenotypeLookup:
+    def lookup(robot_ids: Sequence[str]) -> Mapping[str, str]:
+        return {robot_id: store.robot(robot_id).row.genotype_json for robot_id in robot_ids}
+
+    return lookup

@@ -1,0 +1,111 @@
+"""The paper's tables (and a per-generation summary) as functions of the analysis frames."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import pandas as pd
+
+from revolt.analysis.data import AnalysisData, final_generation, require_experiments, require_pair
+from revolt.analysis.stats import WelchResult, quartile_summary, welch_test
+from revolt.errors import UsageError
+
+DEFAULT_JOINTS = 9  # the paper's Table 2 looks at robots with nine joints
+SUMMARY_MEASURES = ("speed", "remaining_charge", "balance", "joints")
+
+
+@dataclass(frozen=True)
+class TableOptions:
+    """Choices a table may use; the defaults follow the paper."""
+
+    threshold: float = 7.0
+    joints: int = DEFAULT_JOINTS
+    generation: int | None = None
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table's rows, the Welch test between its two groups if it has one, and notes."""
+
+    name: str
+    title: str
+    frame: pd.DataFrame
+    welch: WelchResult | None = None
+    notes: tuple[str, ...] = ()
+
+    def flat(self) -> pd.DataFrame:
+        """The rows with the test's t and p repeated on each row (for CSV)."""
+        frame = self.frame.copy()
+        if self.welch is not None:
+            frame["welch_t"] = self.welch.t
+            frame["welch_p"] = self.welch.p
+        return frame
+
+
+def _group_table(
+    name: str, title: str, rows: pd.DataFrame, value: str, pair: tuple[str, str], notes: list[str]
+) -> Table:
+    groups = [rows.loc[rows["experiment"] == exp, value].astype(float) for exp in pair]
+    frame = pd.DataFrame(
+        {
+            "experiment": list(pair),
+            "robots": [len(g) for g in groups],
+            f"mean_{value}": [g.mean() for g in groups],
+            # Sample SD (n - 1), as a reader of the paper's table would compute it.
+            f"sd_{value}": [g.std(ddof=1) for g in groups],
+        }
+    )
+    welch = welch_test(groups[0].tolist(), groups[1].tolist(), pair)
+    if welch.note:
+        notes.append(f"Welch's t-test not defined: {welch.note}")
+    return Table(name, title, frame, welch, tuple(notes))
+
+
+def speed_threshold_table(data: AnalysisData, options: TableOptions) -> Table:
+    """Robots faster than the threshold in the final generation: joints per experiment."""
+    pair = require_pair(data, "table speed-threshold")
+    final = final_generation(data, options.generation)
+    fast = final[final["speed"] > options.threshold]
+    title = f"Joints of final-generation robots faster than {options.threshold:g} cm/s"
+    return _group_table("speed-threshold", title, fast, "joints", pair, [])
+
+
+def joints_table(data: AnalysisData, options: TableOptions) -> Table:
+    """Final-generation robots with exactly ``options.joints`` joints: their speed."""
+    pair = require_pair(data, "table joints")
+    final = final_generation(data, options.generation)
+    chosen = final[final["joints"] == options.joints]
+    title = f"Speed (cm/s) of final-generation robots with {options.joints} joints"
+    return _group_table("joints", title, chosen, "speed", pair, [])
+
+
+def summary_table(data: AnalysisData, options: TableOptions) -> Table:
+    """Median and quartiles of speed, charge, balance and joints per experiment and generation."""
+    require_experiments(data, "table summary")
+    by = ["experiment", "generation"]
+    frame: pd.DataFrame | None = None
+    for measure in SUMMARY_MEASURES:
+        part = quartile_summary(data.population, measure, by).drop(columns="n")
+        part = part.rename(columns={c: f"{measure}_{c}" for c in ("median", "q1", "q3")})
+        frame = part if frame is None else frame.merge(part, on=by)
+    assert frame is not None  # SUMMARY_MEASURES is not empty
+    counts = data.population.groupby(by, sort=True).size().rename("robots").reset_index()
+    frame = counts.merge(frame, on=by)
+    return Table("summary", "Per-generation median and quartiles (q1, q3)", frame)
+
+
+TableFunction = Callable[[AnalysisData, TableOptions], Table]
+
+TABLES: Mapping[str, TableFunction] = {
+    "speed-threshold": speed_threshold_table,
+    "joints": joints_table,
+    "summary": summary_table,
+}
+
+
+def make_table(name: str, data: AnalysisData, options: TableOptions | None = None) -> Table:
+    """Build the table called ``name`` (one of :data:`TABLES`)."""
+    if name not in TABLES:
+        raise UsageError(f"unknown table {name} (choose from {', '.join(TABLES)})")
+    return TABLES[name](data, options or TableOptions())

@@ -1,0 +1,171 @@
+"""`revolt analyze`: the paper's figures and tables, and a report, from the database."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import click
+from rich.console import Console
+
+from revolt.analysis import (
+    FIGURE_FORMATS,
+    FIGURES,
+    TABLE_FORMATS,
+    TABLES,
+    AnalysisData,
+    FigureOptions,
+    TableOptions,
+    load_analysis,
+    make_figure,
+    make_table,
+    render_text,
+    save_figure,
+    to_rich,
+    write_report,
+)
+from revolt.cli.options import db_option
+from revolt.errors import UsageError
+from revolt.store import open_store
+
+DEFAULT_REPORT_DIR = "figures"
+_SUFFIX_FORMATS = {".csv": "csv", ".json": "json", ".md": "md", ".txt": "rich"}
+
+
+@click.command()
+@db_option
+@click.option("--figure", "figure", metavar="NAME", help=f"One of: {', '.join(FIGURES)}.")
+@click.option("--table", "table", metavar="NAME", help=f"One of: {', '.join(TABLES)}.")
+@click.option("--all", "everything", is_flag=True, help="Every figure and table, and a report.")
+@click.option("--out", "out", type=click.Path(path_type=Path), help="File or directory to write.")
+@click.option(
+    "--format",
+    "fmt",
+    metavar="FORMAT",
+    help=f"Figures: {', '.join(FIGURE_FORMATS)} (png); tables: {', '.join(TABLE_FORMATS)} (rich).",
+)
+@click.option(
+    "--experiment", "experiments", multiple=True, metavar="NAME", help="Only these (repeatable)."
+)
+@click.option("--threshold", type=float, default=7.0, show_default=True, help="Speed line, cm/s.")
+@click.option("--joints", type=int, default=9, show_default=True, help="Joints for table joints.")
+@click.option("--generation", type=int, default=None, help="Instead of the final generation.")
+@click.option("--battery-experiment", "battery", metavar="NAME", help="Default: the NSGA-II one.")
+@click.option("--max-bodies", type=int, default=40, show_default=True, help="Per experiment.")
+def analyze(
+    db: str,
+    figure: str | None,
+    table: str | None,
+    everything: bool,
+    out: Path | None,
+    fmt: str | None,
+    experiments: Sequence[str],
+    threshold: float,
+    joints: int,
+    generation: int | None,
+    battery: str | None,
+    max_bodies: int,
+) -> None:
+    """Make the paper's figures and tables from a results database.
+
+    Each figure is written as an image with the data it plots beside it (CSV, same name);
+    tables print as a Rich table or as CSV, JSON or Markdown. --all writes everything and
+    a one-page report.md into the --out directory.
+
+    Example: revolt analyze --db results.db --figure speed --out figures/
+    """
+    if [figure is not None, table is not None, everything].count(True) != 1:
+        raise UsageError("choose exactly one of --figure NAME, --table NAME or --all")
+    _check_ranges(threshold, joints, generation, max_bodies)
+    figure_options = FigureOptions(threshold, generation, battery, max_bodies)
+    table_options = TableOptions(threshold, joints, generation)
+    with open_store(db, create=False) as store:
+        data = load_analysis(store, tuple(experiments))
+        if figure is not None:
+            _figure(data, figure, out, fmt, figure_options)
+        elif table is not None:
+            _table(data, table, out, fmt, table_options)
+        else:
+            _report(data, out, fmt, figure_options, table_options, store.label)
+
+
+def _check_ranges(threshold: float, joints: int, generation: int | None, max_bodies: int) -> None:
+    if not math.isfinite(threshold):
+        raise UsageError(f"--threshold must be a finite speed in cm/s (got {threshold})")
+    if joints < 0:
+        raise UsageError(f"--joints must be 0 or more (got {joints})")
+    if generation is not None and generation < 0:
+        raise UsageError(f"--generation must be 0 or more (got {generation})")
+    if max_bodies < 1:
+        raise UsageError(f"--max-bodies must be 1 or more (got {max_bodies})")
+
+
+def _figure_format(fmt: str | None, out: Path | None) -> str:
+    suffix = out.suffix.lower().lstrip(".") if out is not None else ""
+    chosen = fmt or (suffix if suffix in FIGURE_FORMATS else "png")
+    if chosen not in FIGURE_FORMATS:
+        raise UsageError(f"figures take --format {', '.join(FIGURE_FORMATS)} (got {chosen})")
+    if suffix in FIGURE_FORMATS and suffix != chosen:
+        raise UsageError(f"--out {out} does not match --format {chosen}")
+    return chosen
+
+
+def _figure(
+    data: AnalysisData, name: str, out: Path | None, fmt: str | None, options: FigureOptions
+) -> None:
+    chosen = _figure_format(fmt, out)
+    result = make_figure(name, data, options)
+    if out is None:
+        target = Path(name)
+    elif out.suffix.lower().lstrip(".") in FIGURE_FORMATS:
+        target = out
+    else:  # a directory, made if needed
+        target = out / name
+    image, table = save_figure(result, target, chosen)
+    for note in result.notes:
+        click.echo(f"note: {note}")
+    click.echo(f"wrote {image} and {table}")
+
+
+def _table(
+    data: AnalysisData, name: str, out: Path | None, fmt: str | None, options: TableOptions
+) -> None:
+    inferred = _SUFFIX_FORMATS.get(out.suffix.lower()) if out is not None else None
+    chosen = fmt or inferred or "rich"
+    if chosen not in TABLE_FORMATS:
+        raise UsageError(f"tables take --format {', '.join(TABLE_FORMATS)} (got {chosen})")
+    result = make_table(name, data, options)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(render_text(result, chosen), encoding="utf-8")
+        click.echo(f"wrote {out}")
+    elif chosen == "rich":
+        to_rich(result, Console())
+    else:
+        click.echo(render_text(result, chosen), nl=False)
+
+
+def _report(
+    data: AnalysisData,
+    out: Path | None,
+    fmt: str | None,
+    figure_options: FigureOptions,
+    table_options: TableOptions,
+    source: str,
+) -> None:
+    chosen = fmt or "png"
+    if chosen not in FIGURE_FORMATS:
+        raise UsageError(f"--all writes figures as {', '.join(FIGURE_FORMATS)} (got {chosen})")
+    directory = out or Path(DEFAULT_REPORT_DIR)
+    result = write_report(
+        data,
+        directory,
+        fmt=chosen,
+        figure_options=figure_options,
+        table_options=table_options,
+        source=source,
+    )
+    for what, reason in result.skipped.items():
+        click.echo(f"skipped {what}: {reason}")
+    click.echo(f"wrote {len(result.written)} files and {result.path}")
