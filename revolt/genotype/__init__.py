@@ -15,7 +15,7 @@ from revolt.genotype.alphabet import (
     random_symbol,
 )
 from revolt.genotype.lsystem import Genotype, rewrite
-from revolt.genotype.serial import from_json, to_json
+from revolt.genotype.serial import from_json, from_text, parse_rule, to_json
 from revolt.genotype.settings import GenotypeSettings
 from revolt.genotype.variation import LSystemVariation, crossover, mutate, random_genotype
 
@@ -36,7 +36,9 @@ __all__ = [
     "Symbol",
     "crossover",
     "from_json",
+    "from_text",
     "mutate",
+    "parse_rule",
     "random_genotype",
     "random_symbol",
     "rewrite",

@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from collections.abc import Mapping
 from typing import Any
 
 from revolt.errors import UsageError
-from revolt.genotype.alphabet import MODULE_SYMBOLS, Symbol
+from revolt.genotype.alphabet import CORE, MODULE_SYMBOLS, Symbol
 from revolt.genotype.lsystem import Genotype
 
 FORMAT = 1
@@ -60,3 +62,28 @@ def _read_symbol(rule_name: str, item: Any) -> Symbol:
     if not all(math.isfinite(v) for v in values):
         raise UsageError(f"genotype: symbol {item[0]} has a non-finite parameter")
     return Symbol(item[0], values)
+
+
+def parse_rule(text: str) -> tuple[Symbol, ...]:
+    """A rule from text such as ``"addf AJ1(2, 3, 4) movef brainperperturb(0.5)"``."""
+    symbols = []
+    for token in re.findall(r"[A-Za-z0-9]+(?:\([^)]*\))?", text):
+        name, _, rest = token.partition("(")
+        try:
+            params = tuple(float(v) for v in rest.rstrip(")").split(",") if v.strip())
+        except ValueError:
+            raise UsageError(f"genotype: bad parameters in {token!r}") from None
+        symbols.append(Symbol(name, params))
+    leftover = re.sub(r"[A-Za-z0-9]+(?:\([^)]*\))?|\s", "", text)
+    if leftover:
+        raise UsageError(f"genotype: cannot read {leftover!r} in rule {text!r}")
+    return tuple(symbols)
+
+
+def from_text(rules: Mapping[str, str]) -> Genotype:
+    """A genotype from rule texts (see :func:`parse_rule`).
+
+    A missing C rule is just ``C``; other missing rules are empty.
+    """
+    texts = {name: (CORE if name == CORE else "") for name in MODULE_SYMBOLS} | dict(rules)
+    return Genotype({name: parse_rule(text) for name, text in texts.items()})

@@ -1,0 +1,172 @@
+"""URDF of developed robots, loaded into PyBullet."""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from revolt.body import (
+    HINGE_EFFORT,
+    HINGE_LIMIT,
+    HINGE_VELOCITY,
+    MASS,
+    BodyLimits,
+    Robot,
+    develop,
+    to_urdf,
+)
+from revolt.genotype import GenotypeSettings, crossover, from_text, mutate, random_genotype
+
+SNAKE = "C addf AJ1(2,2,2) addf AJ2(2,2,2) addf B addf AJ1(2,2,2)"
+
+
+@pytest.fixture(scope="module")
+def client() -> Iterator[int]:
+    cid = pb.connect(pb.DIRECT)
+    yield cid
+    pb.disconnect(cid)
+
+
+def load(robot: Robot, client: int) -> int:
+    """Load the robot's URDF from its own file (PyBullet caches files by path)."""
+    pb.resetSimulation(physicsClientId=client)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "robot.urdf"
+        path.write_text(to_urdf(robot))
+        return int(pb.loadURDF(str(path), physicsClientId=client))
+
+
+def revolute(body_id: int, client: int) -> list[tuple[int, str]]:
+    joints = []
+    for i in range(pb.getNumJoints(body_id, physicsClientId=client)):
+        info = pb.getJointInfo(body_id, i, physicsClientId=client)
+        if info[2] == pb.JOINT_REVOLUTE:
+            joints.append((i, info[1].decode()))
+    return joints
+
+
+def link_ids(body_id: int, client: int) -> range:
+    return range(-1, pb.getNumJoints(body_id, physicsClientId=client))
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), steps=st.integers(0, 40))
+def test_every_robot_loads_with_its_joints_and_mass(client: int, seed: int, steps: int) -> None:
+    rng = np.random.default_rng(seed)
+    config = GenotypeSettings()
+    genotype = random_genotype(rng, config)
+    for _ in range(steps):
+        genotype = mutate(crossover(genotype, random_genotype(rng, config), rng), rng, config)
+    robot = develop(genotype, BodyLimits())
+    body_id = load(robot, client)
+    joints = revolute(body_id, client)
+    assert [name for _, name in joints] == [f"joint{k}" for k in range(robot.body.joints)]
+    total = sum(
+        pb.getDynamicsInfo(body_id, i, physicsClientId=client)[0] for i in link_ids(body_id, client)
+    )
+    assert total == pytest.approx(sum(MASS[m.kind] for m in robot.body.modules), abs=1e-9)
+    # Every box rests on the plane of the core's bottom.
+    bottoms = [
+        pb.getAABB(body_id, i, physicsClientId=client)[0][2] for i in link_ids(body_id, client)
+    ]
+    assert max(bottoms) - min(bottoms) < 1e-6
+
+
+def test_hinge_limits_and_axes(client: int) -> None:
+    robot = develop(from_text({"C": SNAKE}), iterations=1)
+    body_id = load(robot, client)
+    axes = []
+    for index, _ in revolute(body_id, client):
+        info = pb.getJointInfo(body_id, index, physicsClientId=client)
+        assert (info[8], info[9]) == (-HINGE_LIMIT, HINGE_LIMIT)
+        assert info[10] == pytest.approx(HINGE_EFFORT)
+        assert info[11] == pytest.approx(HINGE_VELOCITY)
+        axes.append(tuple(round(v, 9) for v in info[13]))
+    # AJ1 turns about z; AJ2, attached along +x, about the horizontal y axis.
+    assert axes == [(0, 0, 1), (0, 1, 0), (0, 0, 1)]
+
+
+def test_snake_links_follow_the_module_sizes(client: int) -> None:
+    robot = develop(from_text({"C": SNAKE}), iterations=1)
+    body_id = load(robot, client)
+    far_x = max(
+        pb.getAABB(body_id, i, physicsClientId=client)[1][0] for i in link_ids(body_id, client)
+    )
+    # Core half-width, three hinges (frame 22 mm + servo 24.5 mm) and one 41 mm brick.
+    assert far_x == pytest.approx(0.0445 + 3 * 0.0465 + 0.041, abs=1e-3)
+    core_min, core_max = pb.getAABB(body_id, -1, physicsClientId=client)
+    assert core_max[0] - core_min[0] == pytest.approx(0.089, abs=1e-3)
+
+
+def child_position(robot: Robot, client: int, angle: float) -> tuple[float, float, float]:
+    """Where the last link ends up when the first joint is turned by ``angle``."""
+    body_id = load(robot, client)
+    first = revolute(body_id, client)[0][0]
+    pb.resetJointState(body_id, first, angle, physicsClientId=client)
+    last = pb.getNumJoints(body_id, physicsClientId=client) - 1
+    x, y, z = pb.getLinkState(body_id, last, physicsClientId=client)[4]
+    return (x, y, z)
+
+
+def test_horizontal_hinge_swings_and_vertical_hinge_lifts(client: int) -> None:
+    swing = develop(from_text({"C": "C addf AJ1(2,2,2) addf B"}), iterations=1)
+    lift = develop(from_text({"C": "C addf AJ2(2,2,2) addf B"}), iterations=1)
+    rest, turned = child_position(swing, client, 0.0), child_position(swing, client, 0.5)
+    assert turned[2] == pytest.approx(rest[2], abs=1e-9)
+    assert abs(turned[1] - rest[1]) > 0.01
+    rest, turned = child_position(lift, client, 0.0), child_position(lift, client, -0.5)
+    assert abs(turned[2] - rest[2]) > 0.01
+    assert turned[1] == pytest.approx(rest[1], abs=1e-9)
+
+
+def test_brick_inertia_is_a_solid_box(client: int) -> None:
+    robot = develop(from_text({"C": "C addf B"}), iterations=1)
+    body_id = load(robot, client)
+    mass, _, inertia = pb.getDynamicsInfo(body_id, 0, physicsClientId=client)[:3]
+    x, y, z = 0.041, 0.041, 0.0355
+    expected = (
+        mass * (y * y + z * z) / 12,
+        mass * (x * x + z * z) / 12,
+        mass * (x * x + y * y) / 12,
+    )
+    assert mass == pytest.approx(0.0102)
+    assert inertia == pytest.approx(expected, rel=1e-6)
+
+
+def test_urdf_is_a_pure_function_and_well_formed() -> None:
+    genotype = random_genotype(np.random.default_rng(9), GenotypeSettings())
+    text = to_urdf(develop(genotype), name="r9")
+    assert text == to_urdf(develop(genotype), name="r9")
+    root = ET.fromstring(text)
+    assert root.get("name") == "r9"
+    links = root.findall("link")
+    assert links[0].get("name") == "core"
+    colours = {link.get("name"): link.find("visual/material/color") for link in links}
+    assert all(c is not None for c in colours.values())
+    core_colour = colours["core"]
+    assert core_colour is not None
+    red, green, blue, _ = (float(v) for v in (core_colour.get("rgba") or "").split())
+    assert red > 0.8 and green > 0.6 and blue < 0.2  # yellow
+
+
+def test_bodies_without_joints_load(client: int) -> None:
+    for rule in ("C", "C addf B addl B"):
+        robot = develop(from_text({"C": rule}), iterations=1)
+        body_id = load(robot, client)
+        assert revolute(body_id, client) == []
+        assert math.isclose(
+            sum(
+                pb.getDynamicsInfo(body_id, i, physicsClientId=client)[0]
+                for i in link_ids(body_id, client)
+            ),
+            sum(MASS[m.kind] for m in robot.body.modules),
+        )
