@@ -103,7 +103,7 @@ def runs_overview(session: Session) -> list[RunOverview]:
         .order_by(ExperimentModel.name, RunModel.repetition)
     )
     overview = []
-    for experiment, run, generation in session.execute(query).tuples():
+    for experiment, run, generation in session.execute(query):
         total = _configured_generations(experiment.config)
         overview.append(
             RunOverview(

@@ -250,7 +250,7 @@ class Store:
                 .where(PopulationModel.run_id == run_id, PopulationModel.generation == last)
                 .order_by(PopulationModel.position)
             )
-            return last, [_robot_row(robot, ev) for robot, ev in session.execute(query).tuples()]
+            return last, [_robot_row(robot, ev) for robot, ev in session.execute(query)]
 
     def robot(self, robot_id: str) -> RobotRecord:
         """One stored robot with its experiment's config (for replay and drawing)."""
@@ -262,7 +262,7 @@ class Store:
                 .join(ExperimentModel, ExperimentModel.id == RunModel.experiment_id)
                 .where(RobotModel.id == robot_id)
             )
-            found = session.execute(query).tuples().first()
+            found = session.execute(query).first()
             if found is None:
                 raise UsageError(f"no robot {robot_id!r} in {self.label}")
             robot, evaluation, run, experiment = found
@@ -335,7 +335,7 @@ class Store:
             .join(EvaluationModel, EvaluationModel.robot_id == RobotModel.id)
             .where(RobotModel.run_id == run_id, RobotModel.id.in_(set(population)))
         )
-        found = {rid: (speed, charge) for rid, speed, charge in session.execute(query).tuples()}
+        found = {rid: (speed, charge) for rid, speed, charge in session.execute(query)}
         missing = [rid for rid in population if rid not in found]
         if missing:
             raise StoreError(
@@ -349,7 +349,8 @@ class Store:
     def _experiment_ids(self, session: Session, names: Sequence[str] | None) -> list[int] | None:
         if names is None:
             return None
-        stored = dict(session.execute(select(ExperimentModel.name, ExperimentModel.id)).tuples())
+        rows = session.execute(select(ExperimentModel.name, ExperimentModel.id))
+        stored = {name: experiment_id for name, experiment_id in rows}
         for name in names:
             if name not in stored:
                 known = ", ".join(sorted(stored)) or "none"

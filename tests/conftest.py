@@ -1,0 +1,131 @@
+"""Shared fixtures: fresh database paths and databases filled through the store's API."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from revolt.body import BodyLimits, descriptors, develop
+from revolt.config import load_config
+from revolt.genotype import GenotypeSettings, random_genotype, to_json
+from revolt.store import RobotRow, Store, open_store, robot_id
+
+REPO = Path(__file__).resolve().parents[1]
+EXPERIMENTS_TOML = REPO / "experiments.toml"
+
+
+def _make_rows(
+    rng: np.random.Generator,
+    experiment: str,
+    repetition: int,
+    generation: int,
+    count: int,
+    parent_pool: Sequence[str] = (),
+) -> list[RobotRow]:
+    """``count`` robots born in ``generation``: real genotypes and bodies, drawn measures.
+
+    Measures are random floats (no simulation: these tests are about storage), drawn so
+    that they exercise exact round trips (many significant digits, a subnormal, a NaN).
+    """
+    settings = GenotypeSettings()
+    limits = BodyLimits(max_joints=4, max_bricks=4)
+    rows = []
+    for index in range(count):
+        genotype = random_genotype(rng, settings)
+        body = develop(genotype, limits).body
+        parents = tuple(rng.choice(list(parent_pool), size=2)) if parent_pool else ()
+        speed = float(rng.uniform(0.0, 12.0)) / 3.0
+        energy = float(rng.uniform(0.0, 10.0))
+        rows.append(
+            RobotRow(
+                id=robot_id(experiment, repetition, generation, index),
+                genotype_json=to_json(genotype),
+                parents=tuple(str(p) for p in parents),
+                born=generation,
+                descriptors=descriptors(body),
+                measures={
+                    "speed": speed,
+                    "remaining_charge": 10.0 - energy,
+                    "energy": energy,
+                    # A balance that is NaN (a failed run) or subnormal must survive too.
+                    "balance": float("nan") if index == 1 else float(rng.uniform(0.5, 1.0)),
+                    "lifetime": 5e-324 if index == 2 else float(rng.uniform(0.0, 2.0)),
+                    "depleted": bool(energy > 9.0),
+                    "valid": index != 1,
+                    "failure": "core left the ground" if index == 1 else None,
+                    "final_pose": [float(v) for v in rng.normal(size=7)],  # position + quaternion
+                },
+            )
+        )
+    return rows
+
+
+def _fill_run(
+    store: Store,
+    run_id: int,
+    experiment: str,
+    repetition: int,
+    generations: int,
+    mu: int,
+    seed: int,
+) -> list[list[str]]:
+    """Store ``generations`` generations of a (mu + mu) truncation run; return populations."""
+    rng = np.random.default_rng(seed)
+    population: list[RobotRow] = []
+    history = []
+    for generation in range(generations):
+        parents = [row.id for row in population]
+        born = _make_rows(rng, experiment, repetition, generation, mu, parents)
+        pool = population + born
+        population = sorted(pool, key=lambda row: -row.measures["speed"])[:mu]
+        members = [row.id for row in population]
+        stats = {"median_speed": float(np.median([r.measures["speed"] for r in population]))}
+        store.save_generation(run_id, generation, born, members, 0.1 * generation, stats, 0.5, mu)
+        history.append(members)
+    return history
+
+
+def _tiny_config(name: str) -> dict[str, Any]:
+    """The stored (science) config of an experiment under the ``tiny`` profile."""
+    return load_config(EXPERIMENTS_TOML, "tiny", [name])[0].science_dict()
+
+
+@pytest.fixture
+def db_path(tmp_path: Path) -> Path:
+    """A path for a fresh SQLite database (not created yet)."""
+    return tmp_path / "results.db"
+
+
+@pytest.fixture
+def filled_db(db_path: Path) -> Path:
+    """Two experiments (baseline, battery) of two repetitions, three generations of four."""
+    with open_store(db_path) as store:
+        for name, formulation in (("baseline", "speed"), ("battery", "nsga2")):
+            experiment = store.create_experiment(name, formulation, _tiny_config(name), "0.1.0")
+            for repetition in range(2):
+                run = store.create_run(experiment, repetition, seed=100 + repetition)
+                _fill_run(store, run, name, repetition, 3, 4, seed=repetition)
+                store.set_run_status(run, "finished")
+    return db_path
+
+
+@pytest.fixture
+def make_rows() -> Callable[..., list[RobotRow]]:
+    """``make_rows(rng, experiment, repetition, generation, count, parent_pool=())``."""
+    return _make_rows
+
+
+@pytest.fixture
+def fill_run() -> Callable[..., list[list[str]]]:
+    """``fill_run(store, run_id, experiment, repetition, generations, mu, seed)``."""
+    return _fill_run
+
+
+@pytest.fixture
+def tiny_config() -> Callable[[str], dict[str, Any]]:
+    """``tiny_config(name)``: an experiment's stored config under the ``tiny`` profile."""
+    return _tiny_config
