@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 import pybullet as pb
 
+from revolt.errors import RevoltError
 from revolt.sim.battery import discharge, make_meter
 from revolt.sim.measures import Measures, Pose, balance, exploit, failed, speed_cm_s
 from revolt.sim.settings import SimSettings
@@ -118,7 +119,7 @@ class _Episode:
         """
         wanted = self.targets(t).tolist()
         if len(wanted) != len(self.joints):
-            raise ValueError(f"brain gave {len(wanted)} targets for {len(self.joints)} joints")
+            raise RevoltError(f"brain gave {len(wanted)} targets for {len(self.joints)} joints")
         for joint, target, effort, velocity in zip(
             self.joints, wanted, self.efforts, self.velocities, strict=True
         ):

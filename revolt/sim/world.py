@@ -82,9 +82,12 @@ class World:
         named: dict[int, int] = {}
         for index in range(pb.getNumJoints(body, physicsClientId=self.client)):
             info = pb.getJointInfo(body, index, physicsClientId=self.client)
+            if info[2] != pb.JOINT_REVOLUTE:
+                continue
             name = info[1].decode()
-            if info[2] == pb.JOINT_REVOLUTE and name.startswith("joint") and name[5:].isdigit():
-                named[int(name[5:])] = index
+            if not (name.startswith("joint") and name[5:].isdigit()):
+                raise RevoltError(f"URDF revolute joint {name!r} is not named jointN")
+            named[int(name[5:])] = index
         if sorted(named) != list(range(len(named))):
             raise RevoltError(f"URDF revolute joints are not joint0..joint{len(named) - 1}")
         return [named[k] for k in range(len(named))]

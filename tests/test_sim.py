@@ -1,0 +1,206 @@
+"""Simulated evaluations of real robots in PyBullet: battery, measures, exploits."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pytest
+
+from revolt.body import BodyLimits, Robot, descriptors, develop, to_urdf
+from revolt.brain import Brain, Oscillator
+from revolt.errors import RevoltError
+from revolt.genotype import Genotype, GenotypeSettings, Symbol, random_genotype, to_json
+from revolt.sim import Measures, SimSettings, evaluate, run_episode, simulate
+from revolt.sim.measures import Pose
+
+SHORT = SimSettings(duration=2.0)
+LIMITS = BodyLimits()
+# A random genotype (seed 4) that develops into a 10-joint robot which moves a lot.
+MOVER_SEED = 4
+
+
+class Log:
+    """A recorder that keeps everything the simulation reports."""
+
+    def __init__(self) -> None:
+        self.controls: list[tuple[float, Pose, list[float], float, float]] = []
+        self.steps: list[tuple[float, list[float], list[float], float]] = []
+
+    def on_control(
+        self,
+        t: float,
+        client: int,
+        body_id: int,
+        core_pose: Pose,
+        joint_angles: Sequence[float],
+        power: float,
+        charge: float,
+    ) -> None:
+        self.controls.append((t, core_pose, list(joint_angles), power, charge))
+
+    def on_step(
+        self, t: float, torques: Sequence[float], velocities: Sequence[float], energy: float
+    ) -> None:
+        self.steps.append((t, list(torques), list(velocities), energy))
+
+
+def mover() -> Robot:
+    robot = develop(random_genotype(np.random.default_rng(MOVER_SEED), GenotypeSettings()), LIMITS)
+    assert robot.body.joints == 10
+    return robot
+
+
+def core_only_json() -> str:
+    rules = {
+        "C": (Symbol("C"),),
+        "B": (Symbol("B"),),
+        "AJ1": (Symbol("AJ1", (2.0, 1.0, 5.0)),),
+        "AJ2": (Symbol("AJ2", (2.0, 1.0, 5.0)),),
+    }
+    return to_json(Genotype(rules))
+
+
+def recomputed_energy(log: Log, dt: float, absolute: bool = False) -> float:
+    """Energy from the logged torques and end-of-step velocities alone."""
+    total = 0.0
+    v_prev = [0.0] * len(log.steps[0][1])
+    for _, torques, velocities, _ in log.steps:
+        for tau, v0, v1 in zip(torques, v_prev, velocities, strict=True):
+            power = tau * (v0 + v1) / 2.0
+            total += (abs(power) if absolute else max(0.0, power)) * dt
+        v_prev = velocities
+    return total
+
+
+@pytest.mark.parametrize("power", ["positive", "absolute"])
+def test_energy_matches_an_independent_recomputation(power: str) -> None:
+    settings = dataclasses.replace(SHORT, power=power)
+    log = Log()
+    m = simulate(mover(), settings, log)
+    assert m.valid and not m.depleted
+    assert len(log.steps) == round(m.lifetime / settings.timestep) == settings.steps
+    expected = recomputed_energy(log, settings.timestep, absolute=power == "absolute")
+    assert expected > 0.05  # the robot really works
+    assert m.energy == pytest.approx(expected, rel=1e-9)
+    assert m.remaining_charge == pytest.approx(settings.capacity - expected, rel=1e-9)
+    assert sum(step[3] for step in log.steps) == pytest.approx(expected, rel=1e-9)
+
+
+def test_recorder_does_not_change_the_result() -> None:
+    assert simulate(mover(), SHORT, Log()) == simulate(mover(), SHORT)
+
+
+def test_servos_respect_the_hinge_torque() -> None:
+    log = Log()
+    simulate(mover(), SHORT, log)
+    peak = max(abs(tau) for _, torques, _, _ in log.steps for tau in torques)
+    assert peak == pytest.approx(0.17658, rel=1e-6)  # saturates at, never above, the effort
+
+
+def test_absolute_power_uses_at_least_as_much_as_positive() -> None:
+    positive = simulate(mover(), SHORT)
+    absolute = simulate(mover(), dataclasses.replace(SHORT, power="absolute"))
+    assert absolute.energy > positive.energy > 0.0
+
+
+def test_a_robot_holding_still_uses_about_nothing() -> None:
+    robot = mover()
+    still = Brain(tuple(Oscillator(1.0, 1.0, 0.0) for _ in robot.brain.oscillators))
+    assert not np.any(still.targets(0.3))  # every target is 0 rad at all times
+    holding = simulate(dataclasses.replace(robot, brain=still), SHORT)
+    moving = simulate(robot, SHORT)
+    assert holding.valid
+    assert holding.energy < 1e-3 < moving.energy
+    assert holding.speed < 0.05
+    assert holding.balance > 0.999
+
+
+def test_a_body_without_joints_uses_nothing_and_rests_flat() -> None:
+    log = Log()
+    m = evaluate(core_only_json(), SHORT, LIMITS)
+    assert m.valid and not m.depleted
+    assert m.joints == 0 and m.descriptors["size"] == 1
+    assert m.energy == 0.0
+    assert m.remaining_charge == SHORT.capacity
+    assert m.lifetime == SHORT.duration
+    assert m.balance == pytest.approx(1.0, abs=1e-4)
+    assert m.speed < 0.01
+    # Dropped from drop_height above its rest height, it settles on the ground.
+    robot = develop(Genotype({"C": (Symbol("C"),), "B": (), "AJ1": (), "AJ2": ()}), LIMITS)
+    simulate(robot, SHORT, log)
+    assert log.controls[0][1][2] == pytest.approx(0.045 / 2 + SHORT.drop_height)
+    assert m.final_pose[2] == pytest.approx(0.045 / 2, abs=1e-3)
+
+
+def test_a_tiny_battery_stops_the_run_and_shortens_the_time() -> None:
+    settings = SimSettings(duration=5.0, capacity=0.05)
+    log = Log()
+    m = simulate(mover(), settings, log)
+    assert m.valid and m.depleted
+    assert 0.0 < m.lifetime < settings.duration
+    assert m.remaining_charge == 0.0
+    assert m.energy == settings.capacity
+    start, end = log.controls[0][1], m.final_pose
+    distance = math.hypot(end[0] - start[0], end[1] - start[1])
+    assert m.speed == pytest.approx(100.0 * distance / m.lifetime)
+    assert m.speed > 0.0
+    # It stopped on the step that emptied the battery.
+    assert recomputed_energy(log, settings.timestep) >= settings.capacity
+    log.steps.pop()
+    assert recomputed_energy(log, settings.timestep) < settings.capacity
+
+
+def test_a_tilting_robot_has_lower_balance_than_a_flat_one() -> None:
+    tilting = simulate(mover(), SHORT)
+    flat = evaluate(core_only_json(), SHORT, LIMITS)
+    assert tilting.balance < 0.95 < flat.balance
+
+
+def test_exploit_bounds_mark_the_run_invalid_with_worst_objectives() -> None:
+    too_fast = simulate(mover(), dataclasses.replace(SHORT, max_core_speed=0.02))
+    assert not too_fast.valid
+    assert too_fast.failure is not None and "m/s" in too_fast.failure
+    assert (too_fast.speed, too_fast.remaining_charge, too_fast.balance) == (0.0, 0.0, 0.0)
+    assert too_fast.energy == SHORT.capacity
+    assert 0.0 < too_fast.lifetime < SHORT.duration
+    assert too_fast.descriptors["joints"] == 10
+    flying = simulate(mover(), dataclasses.replace(SHORT, max_core_height=0.01))
+    assert not flying.valid and "above the ground" in str(flying.failure)
+
+
+def test_a_physics_blow_up_is_invalid() -> None:
+    robot = mover()
+    n = robot.brain.joints
+
+    def broken(t: float) -> np.ndarray:
+        # NaN servo targets after 0.5 s make the solver's state non-finite.
+        return np.full(n, math.nan) if t > 0.5 else np.zeros(n)
+
+    m = run_episode(to_urdf(robot), broken, SHORT, body_descriptors=descriptors(robot.body))
+    assert not m.valid and m.failure == "exploit: non-finite physics state"
+    assert all(math.isfinite(x) for x in m.final_pose)
+    assert m.speed == 0.0 and m.remaining_charge == 0.0
+
+
+def test_identical_inputs_give_identical_measures_whatever_ran_before() -> None:
+    # File caching is off: the one URDF path of the process is rewritten for each robot.
+    a = to_json(random_genotype(np.random.default_rng(MOVER_SEED), GenotypeSettings()))
+    b = to_json(random_genotype(np.random.default_rng(7), GenotypeSettings()))
+    first_a = evaluate(a, SHORT, LIMITS)
+    first_b = evaluate(b, SHORT, LIMITS)
+    assert evaluate(a, SHORT, LIMITS) == first_a
+    assert evaluate(b, SHORT, LIMITS) == first_b
+    assert first_a.to_dict() != first_b.to_dict()
+    assert Measures.from_dict(first_a.to_dict()) == first_a
+
+
+def test_bad_urdf_joint_names_and_brain_size_are_reported() -> None:
+    robot = mover()
+    urdf = to_urdf(robot)
+    with pytest.raises(RevoltError, match="not named jointN"):
+        run_episode(urdf.replace('name="joint3"', 'name="knee"'), robot.brain.targets, SHORT)
+    with pytest.raises(RevoltError, match="brain gave 3 targets for 10 joints"):
+        run_episode(urdf, lambda t: np.zeros(3), SHORT)
