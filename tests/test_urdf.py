@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from revolt.body import (
@@ -60,6 +60,7 @@ def link_ids(body_id: int, client: int) -> range:
 
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), steps=st.integers(0, 40))
+@example(seed=36, steps=0)  # branches, so PyBullet's link order differs from the file's
 def test_every_robot_loads_with_its_joints_and_mass(client: int, seed: int, steps: int) -> None:
     rng = np.random.default_rng(seed)
     config = GenotypeSettings()
@@ -68,8 +69,13 @@ def test_every_robot_loads_with_its_joints_and_mass(client: int, seed: int, step
         genotype = mutate(crossover(genotype, random_genotype(rng, config), rng), rng, config)
     robot = develop(genotype, BodyLimits())
     body_id = load(robot, client)
-    joints = revolute(body_id, client)
-    assert [name for _, name in joints] == [f"joint{k}" for k in range(robot.body.joints)]
+    # PyBullet numbers links depth first, not in file order, so joints are matched by name:
+    # jointK must turn the servo of the K-th hinge of the body.
+    servo_of = {
+        name: pb.getJointInfo(body_id, index, physicsClientId=client)[12].decode()
+        for index, name in revolute(body_id, client)
+    }
+    assert servo_of == {f"joint{k}": f"servo{h.index}" for k, h in enumerate(robot.body.hinges)}
     total = sum(
         pb.getDynamicsInfo(body_id, i, physicsClientId=client)[0] for i in link_ids(body_id, client)
     )

@@ -14,17 +14,7 @@ from dataclasses import dataclass, field
 
 from revolt.body.modules import BRICK, CORE, HINGE, BodyLimits
 from revolt.brain import Brain, Oscillator
-from revolt.genotype import (
-    BRICK as BRICK_SYMBOL,
-)
-from revolt.genotype import (
-    JOINT_SYMBOLS,
-    OSCILLATOR_RANGE,
-    VERTICAL_JOINT,
-    Genotype,
-    Symbol,
-    rewrite,
-)
+from revolt.genotype import Genotype, Symbol, alphabet, rewrite
 
 #: Grid steps for facings 0..3 (quarter turns counter-clockwise from +x).
 DIRECTIONS: tuple[tuple[int, int], ...] = ((1, 0), (0, 1), (-1, 0), (0, -1))
@@ -128,7 +118,7 @@ class _Turtle:
         name = symbol.name
         if name in MOUNT_SLOT:
             self.mount = MOUNT_SLOT[name]
-        elif name == BRICK_SYMBOL or name in JOINT_SYMBOLS:
+        elif name == alphabet.BRICK or name in alphabet.JOINT_SYMBOLS:
             self._place(symbol)
         elif name in MOVE_SLOT:
             self._move(MOVE_SLOT[name])
@@ -151,7 +141,7 @@ class _Turtle:
             return
         slot, self.mount = self._slot(self.mount), None
         parent = self.modules[self.cursor]
-        kind = BRICK if symbol.name == BRICK_SYMBOL else HINGE
+        kind = BRICK if symbol.name == alphabet.BRICK else HINGE
         if slot not in SLOTS[parent.kind] or slot in self.children[parent.index]:
             return
         facing = (parent.facing + SLOT_TURNS[slot]) % 4
@@ -166,7 +156,7 @@ class _Turtle:
             slot,
             cell,
             facing,
-            vertical=symbol.name == VERTICAL_JOINT,
+            vertical=symbol.name == alphabet.VERTICAL_JOINT,
         )
         self.modules.append(module)
         self.children[parent.index][slot] = module.index
@@ -194,5 +184,5 @@ class _Turtle:
 
 
 def _clamp(value: float) -> float:
-    low, high = OSCILLATOR_RANGE
+    low, high = alphabet.OSCILLATOR_RANGE
     return min(max(value, low), high)
