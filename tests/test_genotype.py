@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import json
+import pickle
 
 import numpy as np
 import pytest
@@ -174,6 +176,12 @@ def test_variation_adapter_uses_its_settings() -> None:
     for _ in range(200):
         genotype = variation.mutate(variation.crossover(genotype, variation.random(rng), rng), rng)
     assert max(len(rule) for rule in genotype.rules.values()) <= 13
+
+
+def test_genotypes_pickle_and_copy() -> None:
+    genotype = random_genotype(np.random.default_rng(21), GenotypeSettings())
+    assert pickle.loads(pickle.dumps(genotype)) == genotype
+    assert copy.deepcopy(genotype) == genotype
 
 
 def test_rewriting_replaces_modules_and_keeps_commands() -> None:

@@ -49,6 +49,10 @@ class Genotype:
             return NotImplemented
         return dict(self.rules) == dict(other.rules)
 
+    def __reduce__(self) -> tuple[type[Genotype], tuple[dict[str, tuple[Symbol, ...]]]]:
+        # A mappingproxy cannot be pickled; rebuild from a plain dict (for process pools).
+        return (Genotype, (dict(self.rules),))
+
     def replace_rule(self, name: str, rule: tuple[Symbol, ...]) -> Genotype:
         """A copy of this genotype with the rule of ``name`` replaced."""
         return Genotype({**self.rules, name: rule})
