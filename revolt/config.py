@@ -174,18 +174,23 @@ def load_config(
     if not all_experiments:
         raise ConfigError("experiments", "at least one [experiments.NAME] table is needed")
 
-    profile_layer = _profile_layer(profiles, profile)
+    selected = _select(all_experiments, experiments)
+    # The whole file is checked, not only what this call selects: a typo in another
+    # profile or experiment is reported now rather than on the day it is used.
+    profile_layers = {name: _profile_layer(profiles, name) for name in _profile_names(profiles)}
+    if profile not in profile_layers:
+        allowed = ", ".join(profile_layers)
+        raise ConfigError("profile", f"unknown profile {profile!r}; allowed: {allowed}")
     override_layer = _Layer("overrides")
     override_layer.add_table(_expand_dotted(overrides or {}))
     protocol_layer = _Layer("protocol")
     protocol_layer.add_table(protocol)
 
-    configs = []
-    for name in _select(all_experiments, experiments):
-        experiment_layer = _experiment_layer(name, all_experiments[name])
-        layers = [protocol_layer, experiment_layer, profile_layer, override_layer]
-        configs.append(_resolve(name, layers))
-    return configs
+    configs = {}
+    for name, raw in all_experiments.items():
+        layers = [protocol_layer, _experiment_layer(name, raw), profile_layers[profile]]
+        configs[name] = _resolve(name, [*layers, override_layer])
+    return [configs[name] for name in selected]
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
@@ -213,10 +218,12 @@ def _select(available: Mapping[str, Any], wanted: Sequence[str] | None) -> list[
     return [name for name in available if name in set(wanted)]
 
 
+def _profile_names(profiles: Mapping[str, Any]) -> list[str]:
+    # `paper` always exists, written in the file or not.
+    return list(dict.fromkeys([DEFAULT_PROFILE, *profiles]))
+
+
 def _profile_layer(profiles: Mapping[str, Any], profile: str) -> _Layer:
-    names = list(dict.fromkeys([DEFAULT_PROFILE, *profiles]))
-    if profile not in names:
-        raise ConfigError("profile", f"unknown profile {profile!r}; allowed: {', '.join(names)}")
     path = f"profiles.{profile}"
     layer = _Layer(path)
     layer.add_table(_table(profiles.get(profile, {}), path))
