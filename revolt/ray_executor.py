@@ -1,0 +1,210 @@
+"""Evaluate batches of robots on a Ray cluster, with the process pool's guarantees.
+
+:class:`RayExecutor` gives the evolution the same ``map`` as
+:class:`revolt.sim.pool.EvaluationPool`: measures in input order, every task answered. A
+task is a Ray remote function call; Ray reuses its worker processes, so each one keeps
+its own PyBullet client (:func:`revolt.sim.get_world` reuses it per process). Evaluation
+is a pure function of the task, which is why the same seed gives the same results here as
+on the pool.
+
+At most one task per cluster CPU is in flight, so a task's clock starts when it starts
+running, not when it joins a queue. A task that runs past ``timeout`` is cancelled (its
+worker process is killed) and one whose worker dies is lost; either is retried once and
+then recorded as failed measures, exactly as the pool does. Python exceptions inside an
+evaluation are deterministic and become failed measures without a retry.
+
+Only evaluation happens on the cluster: the driver keeps the database connection.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from types import TracebackType
+from typing import Any
+
+from revolt.config import ExecutorSettings
+from revolt.errors import ConfigError, RevoltError, UsageError
+from revolt.sim.measures import Measures, failed
+from revolt.sim.pool import RETRIES, EvalTask, EvaluateFn, evaluate_task
+
+__all__ = ["RayExecutor"]
+
+_INSTALL_HINT = "the Ray executor needs ray: pip install 'revolt[ray]'"
+
+
+def _evaluate_on_worker(evaluate_fn: EvaluateFn, task: EvalTask) -> Measures:
+    """What a Ray worker runs: one evaluation, a Python error turned into failed measures."""
+    try:
+        return evaluate_fn(task)
+    except Exception as exc:
+        return failed(f"error: {type(exc).__name__}: {exc}", task.settings.capacity)
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise UsageError(_INSTALL_HINT) from None
+    return ray
+
+
+class RayExecutor:
+    """Evaluate batches of :class:`EvalTask` on Ray; a context manager.
+
+    Without ``settings.address`` a local cluster with ``settings.workers`` CPUs starts on
+    entry and stops on exit. With an address (``"auto"``, ``"HOST:6379"`` or
+    ``"ray://HOST:10001"``) the executor joins that cluster and uses all its CPUs. If Ray
+    is already initialised in this process (a test session, a notebook), it is used as it
+    is and left running. ``evaluate_fn`` must be importable on the workers.
+    """
+
+    def __init__(self, settings: ExecutorSettings, evaluate_fn: EvaluateFn = evaluate_task) -> None:
+        if settings.address is None and settings.workers < 1:
+            problem = f"at least 1 for the Ray executor (got {settings.workers})"
+            raise ConfigError("workers", problem)
+        self.settings = settings
+        self.evaluate_fn = evaluate_fn
+        self._ray: Any = None
+        self._remote: Any = None
+        self._owns_ray = False
+
+    def __enter__(self) -> RayExecutor:
+        self.start()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def start(self) -> None:
+        """Connect to (or start) the cluster; done by ``with`` and by the first ``map``."""
+        if self._remote is not None:
+            return
+        ray = _import_ray()
+        if not ray.is_initialized():
+            self._init(ray)
+            self._owns_ray = True
+        self._ray = ray
+        # Ray's own retries are off: crashes and hangs are retried here, once, like the pool.
+        self._remote = ray.remote(num_cpus=1, max_retries=0)(_evaluate_on_worker)
+
+    def _init(self, ray: Any) -> None:
+        address = self.settings.address
+        options: dict[str, Any] = {"logging_level": logging.WARNING, "log_to_driver": False}
+        if address is None:
+            # A local cluster of exactly ``workers`` CPUs, without the dashboard's web server.
+            options.update(num_cpus=self.settings.workers, include_dashboard=False)
+        try:
+            ray.init(address=address, **options)
+        except (OSError, RuntimeError, ValueError) as exc:
+            where = address or "a local cluster"
+            text = str(exc).strip()
+            first = text.splitlines()[0] if text else type(exc).__name__
+            raise RevoltError(f"cannot start Ray on {where} ({first})") from None
+
+    def close(self) -> None:
+        """Stop the local cluster this executor started (a joined cluster keeps running)."""
+        if self._owns_ray and self._ray is not None:
+            self._ray.shutdown()
+        self._ray = None
+        self._remote = None
+        self._owns_ray = False
+
+    def slots(self) -> int:
+        """How many evaluations run at once: the cluster's CPUs (at least one)."""
+        self.start()
+        cpus = self._ray.cluster_resources().get("CPU", 1)
+        return max(1, int(cpus))
+
+    def map(
+        self,
+        tasks: Sequence[EvalTask],
+        on_result: Callable[[int, Measures], None] | None = None,
+    ) -> list[Measures]:
+        """Evaluate all tasks; ``on_result(index, measures)`` is called as each finishes."""
+        if not tasks:
+            return []
+        return _RayBatch(self, list(tasks), on_result).run()
+
+
+class _RayBatch:
+    """One call of :meth:`RayExecutor.map`: submit, wait, recover."""
+
+    def __init__(
+        self,
+        executor: RayExecutor,
+        tasks: list[EvalTask],
+        on_result: Callable[[int, Measures], None] | None,
+    ) -> None:
+        self.executor = executor
+        self.ray = executor._ray if executor._ray is not None else _import_ray()
+        self.tasks = tasks
+        self.on_result = on_result
+        self.pending = deque(range(len(tasks)))
+        self.attempts = [0] * len(tasks)
+        self.results: list[Measures | None] = [None] * len(tasks)
+        self.running: dict[Any, tuple[int, float]] = {}  # ref -> (task index, start time)
+        self.done = 0
+
+    def run(self) -> list[Measures]:
+        slots = self.executor.slots()
+        self.ray = self.executor._ray
+        while self.done < len(self.tasks):
+            while self.pending and len(self.running) < slots:
+                self._submit(self.pending.popleft())
+            ready, _ = self.ray.wait(list(self.running), num_returns=1, timeout=self._wait())
+            for ref in ready:
+                self._collect(ref)
+            self._cancel_overdue()
+        return [m for m in self.results if m is not None]
+
+    def _submit(self, index: int) -> None:
+        ref = self.executor._remote.remote(self.executor.evaluate_fn, self.tasks[index])
+        self.running[ref] = (index, time.monotonic())
+
+    def _wait(self) -> float | None:
+        """Seconds until the earliest running evaluation times out."""
+        timeout = self.executor.settings.timeout
+        started = min(start for _, start in self.running.values())
+        return max(0.0, started + timeout - time.monotonic())
+
+    def _collect(self, ref: Any) -> None:
+        index, _ = self.running.pop(ref)
+        try:
+            measures = self.ray.get(ref)
+        except self.ray.exceptions.RayError as exc:
+            # The worker died (segfault, os._exit, out of memory) or the node was lost.
+            self._retry_or_fail(index, f"worker crashed ({type(exc).__name__})")
+            return
+        self._finish(index, measures)
+
+    def _cancel_overdue(self) -> None:
+        timeout = self.executor.settings.timeout
+        now = time.monotonic()
+        for ref, (index, started) in list(self.running.items()):
+            if now - started >= timeout:
+                # force=True kills the worker process: a hung simulation never returns.
+                self.ray.cancel(ref, force=True)
+                del self.running[ref]
+                self._retry_or_fail(index, f"timed out after {timeout:g} s")
+
+    def _retry_or_fail(self, index: int, reason: str) -> None:
+        self.attempts[index] += 1
+        if self.attempts[index] <= RETRIES:
+            self.pending.appendleft(index)
+            return
+        capacity = self.tasks[index].settings.capacity
+        self._finish(index, failed(f"{reason}, retried {RETRIES}x", capacity))
+
+    def _finish(self, index: int, measures: Measures) -> None:
+        self.results[index] = measures
+        self.done += 1
+        if self.on_result is not None:
+            self.on_result(index, measures)
