@@ -46,10 +46,11 @@ def cli() -> None:
 
 def _register() -> None:
     # Each command owns its module; importing them here keeps the group the only registry.
-    from revolt.cli import evolve, sample
+    from revolt.cli import calibrate, evolve, sample
 
     cli.add_command(sample.sample)
     cli.add_command(evolve.evolve)
+    cli.add_command(calibrate.calibrate_command, name="calibrate")
 
     from revolt.cli import runs
 

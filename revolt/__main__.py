@@ -1,0 +1,5 @@
+"""``python -m revolt`` runs the command line."""
+
+from revolt.cli import main
+
+main()

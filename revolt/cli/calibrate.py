@@ -1,0 +1,71 @@
+"""`revolt calibrate`: the paper's procedure for the battery's initial charge."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+from rich.console import Console
+from rich.table import Table
+
+from revolt.calibration import PAPER_RATIO, calibrate
+from revolt.config import load_config
+from revolt.executor import open_executor
+
+
+@click.command()
+@click.option(
+    "--config",
+    "config_path",
+    type=click.Path(path_type=Path),
+    default="experiments.toml",
+    show_default=True,
+    help="Experiments file (TOML).",
+)
+@click.option("--profile", default="paper", show_default=True, help="Profile of the config.")
+@click.option("--experiment", default=None, help="Experiment whose settings to use.")
+@click.option("--samples", type=int, default=20, show_default=True, help="Robots to simulate.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the robots.")
+@click.option("--workers", type=int, default=None, help="Worker processes (default: config).")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+def calibrate_command(
+    config_path: Path,
+    profile: str,
+    experiment: str | None,
+    samples: int,
+    seed: int,
+    workers: int | None,
+    as_json: bool,
+) -> None:
+    """Measure the energy maximum-size robots use in a full run without a battery limit.
+
+    Prints the mean, median and SD of the energy used, and the capacity at the paper's
+    ratio (10 J for a mean use of 12 J).
+
+    Example: revolt calibrate --config experiments.toml --samples 20
+    """
+    overrides = {"executor": {"workers": workers}} if workers is not None else None
+    selected = [experiment] if experiment else None
+    config = load_config(config_path, profile, selected, overrides)[0]
+    with open_executor(config.executor) as executor:
+        result = calibrate(config, samples, seed, executor)
+    if as_json:
+        click.echo(json.dumps(result.to_dict()))
+        return
+    table = Table(title=f"Battery calibration ({config.name}, profile {profile})")
+    table.add_column("measure")
+    table.add_column("value", justify="right")
+    rows = [
+        ("robots simulated", f"{len(result.energies)} (+{result.invalid} invalid)"),
+        ("joints per robot", f"{min(result.joints)}-{max(result.joints)}"),
+        ("bricks per robot", f"{min(result.bricks)}-{max(result.bricks)}"),
+        ("simulated time", f"{result.duration:g} s"),
+        ("mean energy used", f"{result.mean:.4f} J"),
+        ("median energy used", f"{result.median:.4f} J"),
+        ("SD of energy used", f"{result.sd:.4f} J"),
+        (f"capacity at ratio {PAPER_RATIO:.4f}", f"{result.capacity:.4f} J"),
+    ]
+    for name, value in rows:
+        table.add_row(name, value)
+    Console().print(table)

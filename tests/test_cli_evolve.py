@@ -1,0 +1,168 @@
+"""`revolt evolve` end to end on the tiny profile: CliRunner, subprocess, refusals."""
+
+from __future__ import annotations
+
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from revolt.cli import cli
+from revolt.store import open_store
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / "experiments.toml"
+
+
+def evolve(db: Path, *extra: str) -> tuple[int, str]:
+    args = ["evolve", "--config", str(CONFIG), "--profile", "tiny", "--db", str(db), "--quiet"]
+    result = CliRunner().invoke(cli, [*args, *extra])
+    return result.exit_code, result.output
+
+
+def tables(db: Path) -> tuple[pd.DataFrame, pd.DataFrame, list[tuple[str, str]]]:
+    """Everything a run produced that must not depend on timing."""
+    with open_store(db, create=False) as store:
+        export = store.export_frame()
+        population = store.population_frame()
+    with sqlite3.connect(db) as connection:
+        genotypes = connection.execute("SELECT id, genotype FROM robot ORDER BY id").fetchall()
+    return export, population, genotypes
+
+
+def test_tiny_profile_through_cli_runner(tmp_path: Path) -> None:
+    db = tmp_path / "r.db"
+    code, output = evolve(db)
+    assert code == 0, output
+    assert "baseline rep 0: running generation 2/2" in output
+    with open_store(db, create=False) as store:
+        population = store.population_frame()
+        runs = store.runs_overview()
+    # tiny: mu = 4, generations 0..2, both experiments, one repetition each
+    sizes = population.groupby(["experiment", "generation"]).size()
+    assert set(sizes.index.get_level_values(0)) == {"baseline", "battery"}
+    assert list(sizes.loc["battery"].index) == [0, 1, 2]
+    assert (sizes == 4).all()
+    assert {run.status for run in runs} == {"finished"}
+
+
+def test_tiny_profile_as_subprocess_and_same_seed_same_tables(tmp_path: Path) -> None:
+    first, second = tmp_path / "a.db", tmp_path / "b.db"
+    command = [sys.executable, "-m", "revolt", "evolve", "--config", str(CONFIG)]
+    command += ["--profile", "tiny", "--quiet", "--workers", "2"]
+    done = subprocess.run([*command, "--db", str(first)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "Done: baseline, battery" in done.stdout
+    code, output = evolve(second, "--workers", "1")
+    assert code == 0, output
+    a, b = tables(first), tables(second)
+    pd.testing.assert_frame_equal(a[0], b[0])
+    pd.testing.assert_frame_equal(a[1], b[1])
+    assert a[2] == b[2]
+
+
+def test_another_seed_gives_other_robots(tmp_path: Path) -> None:
+    assert evolve(tmp_path / "a.db", "--experiment", "baseline")[0] == 0
+    assert evolve(tmp_path / "b.db", "--experiment", "baseline", "--seed", "7")[0] == 0
+    assert tables(tmp_path / "a.db")[2] != tables(tmp_path / "b.db")[2]
+
+
+def test_existing_experiment_needs_resume(tmp_path: Path) -> None:
+    db = tmp_path / "r.db"
+    assert evolve(db, "--experiment", "baseline")[0] == 0
+    before = tables(db)
+    code, output = evolve(db, "--experiment", "baseline")
+    assert code == 2
+    assert "'baseline' already exists" in output and "--resume" in output
+    assert "Traceback" not in output
+    # a finished run resumes to nothing new
+    code, output = evolve(db, "--experiment", "baseline", "--resume")
+    assert code == 0, output
+    after = tables(db)
+    pd.testing.assert_frame_equal(before[0], after[0])
+
+
+def test_resume_with_another_config_is_refused(tmp_path: Path) -> None:
+    db = tmp_path / "r.db"
+    assert evolve(db, "--experiment", "battery")[0] == 0
+    code, output = evolve(db, "--experiment", "battery", "--resume", "--seed", "99")
+    assert code == 2
+    assert "seed" in output and "differs from the stored experiment" in output
+    # the executor does not change results, so another worker count is fine
+    assert evolve(db, "--experiment", "battery", "--resume", "--workers", "1")[0] == 0
+
+
+def test_foreign_or_corrupt_database_is_left_untouched(tmp_path: Path) -> None:
+    garbage = tmp_path / "garbage.db"
+    garbage.write_bytes(b"this is not a database at all" * 100)
+    foreign = tmp_path / "foreign.db"
+    with sqlite3.connect(foreign) as connection:
+        connection.execute("CREATE TABLE notes (body TEXT)")
+        connection.execute("INSERT INTO notes VALUES ('keep me')")
+    for path in (garbage, foreign):
+        content = path.read_bytes()
+        code, output = evolve(path)
+        assert code == 2, output
+        assert str(path) in output or path.name in output
+        assert "Traceback" not in output
+        assert path.read_bytes() == content
+
+
+BAD_CONFIGS = [
+    # (text replaced, replacement, key the message must name)
+    ("mu = 100", "mu = 100\nmuu = 3", "muu"),
+    ("mu = 100", "mu = -1", "mu"),
+    ("mu = 100", 'mu = "many"', "mu"),
+    ("mu = 100", "mu = true", "mu"),
+    ("tournament_k = 4", "tournament_k = 0", "tournament_k"),
+    ("crossover_rate = 0.8", "crossover_rate = 1.5", "crossover_rate"),
+    ("duration = 60.0", "duration = -5.0", "duration"),
+    ("timestep = 0.005", "timestep = 0", "timestep"),
+    ('power = "positive"', 'power = "sideways"', "power"),
+    ("max_joints = 10", "max_joints = -2", "max_joints"),
+    ('formulation = "nsga2"', 'formulation = "random"', "formulation"),
+    ("[protocol.body]", "[protocol.bodyy]", "bodyy"),
+    ("repetitions = 10", "repetitions = 1.5", "repetitions"),
+    ('kind = "pool"', 'kind = "slurm"', "kind"),
+    ("capacity = 10.0", "capacity = 0.0", "capacity"),
+    ("seed = 2021", "seed = -3", "seed"),
+    ("mu = 100", "mu = [", "line"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "key"), BAD_CONFIGS)
+def test_bad_config_exits_2_naming_the_key(
+    tmp_path: Path, old: str, new: str, key: str
+) -> None:
+    text = CONFIG.read_text()
+    assert old in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace(old, new, 1))
+    db = tmp_path / "r.db"
+    result = CliRunner().invoke(cli, ["evolve", "--config", str(bad), "--db", str(db)])
+    assert result.exit_code == 2, result.output
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1, result.output
+    assert key in lines[0]
+    assert "Traceback" not in result.output
+    assert not db.exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--profile", "huge"], "huge"),
+        (["--experiment", "nope"], "nope"),
+        (["--config", "/nonexistent/experiments.toml"], "no such config file"),
+    ],
+)
+def test_bad_selection_exits_2(tmp_path: Path, args: list[str], needle: str) -> None:
+    base = ["evolve", "--config", str(CONFIG), "--db", str(tmp_path / "r.db")]
+    result = CliRunner().invoke(cli, [*base, *args])
+    assert result.exit_code == 2, result.output
+    assert needle in result.output
+    assert "Traceback" not in result.output

@@ -1,0 +1,122 @@
+"""A run killed with SIGKILL (or stopped by Ctrl-C) resumes to exactly the uninterrupted one."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from revolt.store import open_store
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def config(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny profile with more generations, so that a kill lands mid-run."""
+    text = (REPO / "experiments.toml").read_text()
+    marker = "[profiles.tiny.evolution]\nmu = 4\nlam = 4\ngenerations = 2"
+    assert marker in text
+    path = tmp_path_factory.mktemp("cfg") / "experiments.toml"
+    path.write_text(text.replace(marker, marker[:-1] + "6"))
+    return path
+
+
+def command(config: Path, db: Path, *extra: str) -> list[str]:
+    return [
+        sys.executable, "-m", "revolt", "evolve", "--config", str(config),
+        "--profile", "tiny", "--db", str(db), "--quiet", "--workers", "2", *extra,
+    ]  # fmt: skip
+
+
+def committed_generations(db: Path) -> int:
+    if not db.exists():
+        return 0
+    try:
+        with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as connection:
+            return int(connection.execute("SELECT count(*) FROM generation").fetchone()[0])
+    except sqlite3.Error:
+        return 0
+
+
+def snapshot(db: Path) -> tuple[pd.DataFrame, pd.DataFrame, list[tuple[object, ...]]]:
+    with open_store(db, create=False) as store:
+        export, population = store.export_frame(), store.population_frame()
+    with sqlite3.connect(db) as connection:
+        robots = connection.execute(
+            "SELECT id, genotype, parents, born FROM robot ORDER BY id"
+        ).fetchall()
+    return export, population, robots
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(config: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    db = tmp_path_factory.mktemp("ref") / "ref.db"
+    subprocess.run(command(config, db), check=True, capture_output=True)
+    return db
+
+
+def assert_same_run(db: Path, reference: Path) -> None:
+    got, want = snapshot(db), snapshot(reference)
+    pd.testing.assert_frame_equal(got[0], want[0])
+    pd.testing.assert_frame_equal(got[1], want[1])
+    assert got[2] == want[2]
+    assert got[0]["robot_id"].is_unique
+
+
+def wait_for(db: Path, generations: int, process: subprocess.Popen[bytes]) -> None:
+    deadline = time.monotonic() + 120
+    while committed_generations(db) < generations and process.poll() is None:
+        assert time.monotonic() < deadline, "the run made no progress"
+        time.sleep(0.01)
+
+
+# 14 generations in all (7 per experiment); kill points before, between and after commits,
+# the last ones drawn from a seeded Generator so the "random moment" is reproducible.
+KILL_AFTER = [0, 1, 7, *np.random.default_rng(5).integers(2, 14, size=2).tolist()]
+
+
+@pytest.mark.parametrize("after", KILL_AFTER)
+def test_sigkill_then_resume_equals_uninterrupted(
+    config: Path, uninterrupted: Path, tmp_path: Path, after: int
+) -> None:
+    db = tmp_path / "killed.db"
+    process = subprocess.Popen(command(config, db), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    wait_for(db, after, process)
+    # land the kill at a varying moment inside the next generation's evaluations
+    time.sleep(float(np.random.default_rng(after).uniform(0.0, 0.3)))
+    process.kill()
+    process.wait()
+    done = subprocess.run(command(config, db, "--resume"), capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert_same_run(db, uninterrupted)
+
+
+def test_ctrl_c_stops_cleanly_and_resumes(
+    config: Path, uninterrupted: Path, tmp_path: Path
+) -> None:
+    db = tmp_path / "interrupted.db"
+    process = subprocess.Popen(
+        command(config, db), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    wait_for(db, 3, process)
+    os.kill(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    if process.returncode == 0:
+        pytest.fail("the run finished before the interrupt reached it")
+    assert process.returncode == 130, stderr
+    assert "--resume" in stderr and "Traceback" not in stderr
+    with open_store(db, create=False) as store:
+        statuses = {run.status for run in store.runs_overview() if run.status}
+    assert "interrupted" in statuses
+    done = subprocess.run(command(config, db, "--resume"), capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert_same_run(db, uninterrupted)
