@@ -1,0 +1,109 @@
+"""`revolt export` on a database filled through the store's API."""
+
+from __future__ import annotations
+
+import io
+import struct
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from revolt.cli import cli
+from revolt.store import open_store
+
+
+def _stored(db: Path) -> pd.DataFrame:
+    with open_store(db, create=False) as store:
+        return store.export_frame()
+
+
+def test_csv_export_round_trips_every_robot_exactly(filled_db: Path, tmp_path: Path) -> None:
+    out = tmp_path / "robots.csv"
+    result = CliRunner().invoke(cli, ["export", "--db", str(filled_db), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    stored = _stored(filled_db)
+    assert result.output.strip() == f"wrote 48 robots ({len(stored.columns)} columns) to {out}"
+    written = pd.read_csv(out, keep_default_na=False, na_values=[""])
+    assert list(written.columns) == list(stored.columns)
+    assert list(written["robot_id"]) == list(stored["robot_id"])
+    for column in ("speed", "remaining_charge", "energy", "lifetime", "branching"):
+        # CSV floats are written with repr precision, so they read back bit for bit.
+        assert [struct.pack("<d", v) for v in written[column]] == [
+            struct.pack("<d", v) for v in stored[column]
+        ]
+    assert written["balance"].isna().sum() == stored["balance"].isna().sum() > 0
+    assert set(written["valid"]) == {True, False}
+
+
+def test_parquet_export_keeps_types(filled_db: Path, tmp_path: Path) -> None:
+    out = tmp_path / "robots.parquet"
+    result = CliRunner().invoke(
+        cli, ["export", "--db", str(filled_db), "--format", "parquet", "--out", str(out)]
+    )
+    assert result.exit_code == 0, result.output
+    pd.testing.assert_frame_equal(pd.read_parquet(out), _stored(filled_db))
+
+
+def test_format_follows_the_out_suffix(filled_db: Path, tmp_path: Path) -> None:
+    out = tmp_path / "robots.parquet"
+    result = CliRunner().invoke(cli, ["export", "--db", str(filled_db), "--out", str(out)])
+    assert result.exit_code == 0
+    assert out.read_bytes()[:4] == b"PAR1"
+
+
+def test_default_file_in_the_current_directory(
+    filled_db: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(cli, ["export", "--db", str(filled_db), "--experiment", "battery"])
+    assert result.exit_code == 0, result.output
+    frame = pd.read_csv(tmp_path / "revolt-export.csv")
+    assert result.output.strip().endswith("to revolt-export.csv")
+    assert set(frame["experiment"]) == {"battery"} and len(frame) == 24
+
+
+def test_stdout_export(filled_db: Path) -> None:
+    result = CliRunner().invoke(cli, ["export", "--db", str(filled_db), "--out", "-"])
+    assert result.exit_code == 0
+    frame = pd.read_csv(io.StringIO(result.stdout))
+    assert len(frame) == 48
+    assert "wrote 48 robots to stdout" in result.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["--format", "parquet", "--out", "-"],
+            "Error: --out -: only csv can be written to stdout",
+        ),
+        (["--experiment", "ghost"], "Error: no experiment 'ghost' in"),
+        (["--format", "xlsx"], "Invalid value for '--format'"),
+    ],
+)
+def test_bad_options_exit_2(filled_db: Path, args: list[str], message: str) -> None:
+    result = CliRunner().invoke(cli, ["export", "--db", str(filled_db), *args])
+    assert result.exit_code == 2
+    assert message in result.output and "Traceback" not in result.output
+
+
+def test_unwritable_output_is_one_line(filled_db: Path, tmp_path: Path) -> None:
+    out = tmp_path / "no" / "such" / "dir.csv"
+    result = CliRunner().invoke(cli, ["export", "--db", str(filled_db), "--out", str(out)])
+    assert result.exit_code == 2
+    assert result.output.startswith(f"Error: cannot write {out}")
+
+
+def test_a_missing_database_is_a_usage_error_and_is_not_created(tmp_path: Path) -> None:
+    missing = tmp_path / "results.db"
+    result = CliRunner().invoke(cli, ["export", "--db", str(missing)])
+    assert result.exit_code == 2
+    assert result.output.strip() == f"Error: no database at {missing}"
+    assert not missing.exists()
+
+
+def test_help_has_an_example() -> None:
+    result = CliRunner().invoke(cli, ["export", "--help"])
+    assert result.exit_code == 0 and "Example: revolt export" in result.output

@@ -1,0 +1,82 @@
+"""`revolt runs` on a database filled through the store's API."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+from click.testing import CliRunner
+from rich.console import Console
+
+from revolt.cli import cli
+from revolt.cli.runs import render_table
+from revolt.store import open_store
+
+
+def test_runs_lists_every_run_with_status_and_progress(filled_db: Path) -> None:
+    with open_store(filled_db) as store:
+        experiment = store.find_experiment("battery")
+        assert experiment is not None
+        store.set_run_status(store.runs(experiment.id)[1].id, "interrupted")
+    result = CliRunner().invoke(cli, ["runs", "--db", str(filled_db)])
+    assert result.exit_code == 0, result.output
+    header, *rows = result.output.strip().splitlines()
+    assert header.split("\t")[:6] == [
+        "experiment",
+        "formulation",
+        "rep",
+        "seed",
+        "status",
+        "generation",
+    ]
+    cells = [row.split("\t") for row in rows]
+    assert [(c[0], c[2], c[4], c[5]) for c in cells] == [
+        ("baseline", "0", "finished", "2/2"),
+        ("baseline", "1", "finished", "2/2"),
+        ("battery", "0", "finished", "2/2"),
+        ("battery", "1", "interrupted", "2/2"),
+    ]
+    assert cells[0][7] == "0.200"  # the hypervolume of the last generation
+
+
+def test_runs_reads_the_database_from_the_environment(filled_db: Path) -> None:
+    result = CliRunner().invoke(cli, ["runs"], env={"REVOLT_DB": str(filled_db)})
+    assert result.exit_code == 0 and "battery" in result.output
+
+
+def test_rich_table_in_a_terminal(filled_db: Path) -> None:
+    with open_store(filled_db, create=False) as store:
+        overview = store.runs_overview()
+    out = io.StringIO()
+    render_table(overview, Console(file=out, width=160, force_terminal=True, color_system=None))
+    text = out.getvalue()
+    assert "revolt runs" in text and "┃ experiment" in text
+    assert text.count("finished") >= 4 and "2/2" in text
+
+
+def test_an_empty_database_says_so(db_path: Path) -> None:
+    open_store(db_path).close()
+    result = CliRunner().invoke(cli, ["runs", "--db", str(db_path)])
+    assert result.exit_code == 0
+    assert result.output.strip() == f"no experiments in {db_path}"
+
+
+def test_a_missing_database_is_a_usage_error_and_is_not_created(tmp_path: Path) -> None:
+    missing = tmp_path / "results.db"
+    result = CliRunner().invoke(cli, ["runs", "--db", str(missing)])
+    assert result.exit_code == 2
+    assert result.output.strip() == f"Error: no database at {missing}"
+    assert not missing.exists()
+
+
+def test_a_foreign_file_exits_2_without_traceback(tmp_path: Path) -> None:
+    path = tmp_path / "notes.db"
+    path.write_text("shopping list\n" * 100, encoding="utf-8")
+    result = CliRunner().invoke(cli, ["runs", "--db", str(path)])
+    assert result.exit_code == 2
+    assert "is not a SQLite database" in result.output and "Traceback" not in result.output
+
+
+def test_help_has_an_example() -> None:
+    result = CliRunner().invoke(cli, ["runs", "--help"])
+    assert result.exit_code == 0 and "Example: revolt runs" in result.output
