@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing as mp
+import shutil
+import signal
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -22,13 +24,16 @@ from multiprocessing.connection import Connection, wait
 from types import TracebackType
 from typing import Any
 
-from revolt.errors import ConfigError
+from revolt.errors import ConfigError, RevoltError
 from revolt.sim.evaluate import evaluate
 from revolt.sim.measures import Measures, failed
 from revolt.sim.settings import SimSettings
+from revolt.sim.world import get_world, scratch_dir
 
 #: Retries of a task whose worker crashed or hung, before it is recorded as failed.
 RETRIES = 1
+#: What a worker sends once it can take tasks.
+READY = "ready"
 
 
 @dataclass(frozen=True)
@@ -63,7 +68,15 @@ def _run_safely(evaluate_fn: EvaluateFn, task: EvalTask) -> Measures:
 
 
 def _worker_main(conn: Connection, evaluate_fn: EvaluateFn) -> None:
-    """A worker's loop: receive ``(index, task)``, send back ``(index, measures)``."""
+    """A worker's loop: receive ``(index, task)``, send back ``(index, measures)``.
+
+    It first opens its PyBullet client and says it is ready, so that neither start-up
+    nor the client's creation counts against the first evaluation's timeout.
+    """
+    # Ctrl-C reaches the whole process group; the parent alone decides what stops.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    get_world()
+    conn.send(READY)
     while True:
         message = conn.recv()
         if message is None:
@@ -82,6 +95,7 @@ class _Worker:
         )
         self.process.start()
         child.close()  # so the parent sees EOF when the worker dies
+        self.ready = False
         self.task: int | None = None
         self.started = 0.0
 
@@ -98,10 +112,14 @@ class _Worker:
         self.kill()
 
     def kill(self) -> None:
+        """End the process and clean up what it could not (its URDF scratch folder)."""
         if self.process.is_alive():
             self.process.kill()
         self.process.join(timeout=5.0)
         self.conn.close()
+        if self.process.pid is not None:
+            # A killed worker (and any multiprocessing child) skips atexit handlers.
+            shutil.rmtree(scratch_dir(self.process.pid), ignore_errors=True)
 
 
 class EvaluationPool:
@@ -197,51 +215,61 @@ class _Batch:
     def run(self) -> list[Measures]:
         while self.done < len(self.tasks):
             self._dispatch()
-            busy = [w for w in self.pool._pool if w.task is not None]
-            ready = wait([w.conn for w in busy] + [w.process.sentinel for w in busy], self._wait())
-            for worker in busy:
+            watched = [w for w in self.pool._pool if w.task is not None or not w.ready]
+            handles = [w.conn for w in watched] + [w.process.sentinel for w in watched]
+            ready = wait(handles, self._wait())
+            for worker in watched:
                 self._collect(worker, ready)
         return [m for m in self.results if m is not None]
 
     def _dispatch(self) -> None:
         for worker in self.pool._pool:
-            if worker.task is None and self.pending:
+            if worker.ready and worker.task is None and self.pending:
                 index = self.pending.popleft()
                 worker.send(index, self.tasks[index])
 
     def _wait(self) -> float | None:
         """Seconds until the earliest running evaluation times out."""
         timeout = self.pool.timeout
-        if timeout is None:
+        running = [w.started for w in self.pool._pool if w.task is not None]
+        if timeout is None or not running:
             return None
-        started = min(w.started for w in self.pool._pool if w.task is not None)
-        return max(0.0, started + timeout - time.monotonic())
+        return max(0.0, min(running) + timeout - time.monotonic())
 
     def _collect(self, worker: _Worker, ready: list[Any]) -> None:
-        """Take a finished result, or recover from a dead or overdue worker."""
+        """Take a message, or recover from a dead or overdue worker."""
         if worker.conn in ready or worker.conn.poll():
             try:
-                index, measures = worker.conn.recv()
+                message = worker.conn.recv()
             except (EOFError, OSError):
-                self._recover(worker, f"worker crashed (exit code {worker.process.exitcode})")
+                worker.process.join(timeout=1.0)
+                self._lost(worker, f"worker crashed (exit code {worker.process.exitcode})")
                 return
+            if message == READY:
+                worker.ready = True
+                return
+            index, measures = message
             worker.task = None
             self._finish(index, measures)
         elif worker.process.sentinel in ready or not worker.process.is_alive():
             worker.process.join(timeout=1.0)
-            self._recover(worker, f"worker crashed (exit code {worker.process.exitcode})")
+            self._lost(worker, f"worker crashed (exit code {worker.process.exitcode})")
         elif self._overdue(worker):
-            self._recover(worker, f"timed out after {self.pool.timeout:g} s")
+            self._lost(worker, f"timed out after {self.pool.timeout:g} s")
 
     def _overdue(self, worker: _Worker) -> bool:
         timeout = self.pool.timeout
-        return timeout is not None and time.monotonic() - worker.started >= timeout
+        if timeout is None or worker.task is None:
+            return False
+        return time.monotonic() - worker.started >= timeout
 
-    def _recover(self, worker: _Worker, reason: str) -> None:
+    def _lost(self, worker: _Worker, reason: str) -> None:
         """Replace the worker; retry its task once, then record it as failed."""
         index = worker.task
-        assert index is not None
         worker.kill()
+        if index is None:
+            # It died before taking any task: a broken installation, not a robot.
+            raise RevoltError(f"an evaluation worker could not start: {reason}")
         pool = self.pool
         pool._pool[pool._pool.index(worker)] = _Worker(pool._context, pool.evaluate_fn)
         self.attempts[index] += 1

@@ -29,7 +29,8 @@ class World:
     def __init__(self) -> None:
         self.client: int = pb.connect(pb.DIRECT)
         self.ground: int = -1
-        self._dir = tempfile.mkdtemp(prefix="revolt-sim-")
+        self._dir = scratch_dir(os.getpid())
+        os.makedirs(self._dir, exist_ok=True)
         self._urdf_path = os.path.join(self._dir, "robot.urdf")
 
     def reset(self, settings: SimSettings) -> None:
@@ -101,6 +102,14 @@ class World:
         if pb.isConnected(self.client):
             pb.disconnect(self.client)
         shutil.rmtree(self._dir, ignore_errors=True)
+
+
+def scratch_dir(pid: int) -> str:
+    """The folder where process ``pid`` writes its robot's URDF file.
+
+    Named after the process so that whoever kills a worker can remove it.
+    """
+    return os.path.join(tempfile.gettempdir(), f"revolt-sim-{pid}")
 
 
 _world: World | None = None

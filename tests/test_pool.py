@@ -1,0 +1,149 @@
+"""The worker pool: input order, determinism across processes, crash and hang recovery."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from revolt.body import BodyLimits
+from revolt.errors import ConfigError
+from revolt.genotype import GenotypeSettings, random_genotype, to_json
+from revolt.sim import EvalTask, EvaluationPool, Measures, SimSettings, evaluate_task
+
+SETTINGS = SimSettings(duration=1.0)
+LIMITS = BodyLimits()
+
+
+def task(seed: int) -> EvalTask:
+    genotype = random_genotype(np.random.default_rng(seed), GenotypeSettings())
+    return EvalTask(to_json(genotype), SETTINGS, LIMITS)
+
+
+def marked(marker: str) -> EvalTask:
+    """A task whose genotype text tells the injected functions below what to do."""
+    return EvalTask(marker, SETTINGS, LIMITS)
+
+
+# Injected worker functions: module-level so that spawned workers can unpickle them.
+def crashing(t: EvalTask) -> Measures:
+    if t.genotype_json == "crash":
+        os._exit(3)
+    if t.genotype_json.startswith("crash-once:"):
+        flag = Path(t.genotype_json.split(":", 1)[1])
+        if not flag.exists():
+            flag.write_text("crashed")
+            os._exit(4)
+        return evaluate_task(task(1))
+    return evaluate_task(t)
+
+
+def hanging(t: EvalTask) -> Measures:
+    if t.genotype_json == "hang":
+        time.sleep(3600)
+    return evaluate_task(t)
+
+
+def raising(t: EvalTask) -> Measures:
+    if t.genotype_json == "raise":
+        raise ValueError("no such robot")
+    return evaluate_task(t)
+
+
+@pytest.fixture(scope="module")
+def expected() -> dict[int, Measures]:
+    """Measures of a few robots computed in this process (no worker)."""
+    return {seed: evaluate_task(task(seed)) for seed in (1, 2, 3, 4)}
+
+
+def test_results_are_identical_across_processes_and_orders(
+    expected: dict[int, Measures],
+) -> None:
+    seeds = [1, 2, 3, 4]
+    with EvaluationPool(workers=2) as pool:
+        forward = pool.map([task(s) for s in seeds])
+        backward = pool.map([task(s) for s in reversed(seeds)])
+    assert forward == [expected[s] for s in seeds]
+    assert backward == [expected[s] for s in reversed(seeds)]
+    assert len({m.speed for m in forward}) == 4  # four different robots, in input order
+
+
+def test_in_process_pool_gives_the_same_results(expected: dict[int, Measures]) -> None:
+    seen: list[int] = []
+    pool = EvaluationPool(workers=0)
+    results = pool.map([task(2), task(1)], on_result=lambda i, m: seen.append(i))
+    assert results == [expected[2], expected[1]]
+    assert seen == [0, 1]
+
+
+def test_a_crashing_evaluation_is_retried_then_recorded_as_failed(
+    expected: dict[int, Measures],
+) -> None:
+    seen: list[int] = []
+    with EvaluationPool(workers=2, evaluate_fn=crashing) as pool:
+        results = pool.map(
+            [task(1), marked("crash"), task(2), task(3)], on_result=lambda i, m: seen.append(i)
+        )
+        assert results[0] == expected[1]
+        assert results[2:] == [expected[2], expected[3]]
+        failure = results[1]
+        assert not failure.valid
+        assert failure.failure == "worker crashed (exit code 3), retried 1x"
+        assert (failure.speed, failure.remaining_charge) == (0.0, 0.0)
+        assert sorted(seen) == [0, 1, 2, 3]
+        # The replaced workers serve the next batch.
+        assert len(pool.worker_pids()) == 2
+        assert pool.map([task(4)]) == [expected[4]]
+
+
+def test_a_crash_that_does_not_repeat_is_recovered_by_the_retry(
+    tmp_path: Path, expected: dict[int, Measures]
+) -> None:
+    flag = tmp_path / "crashed-once"
+    with EvaluationPool(workers=1, evaluate_fn=crashing) as pool:
+        results = pool.map([marked(f"crash-once:{flag}"), task(2)])
+    assert flag.exists()
+    assert results == [expected[1], expected[2]]
+
+
+def test_a_hanging_evaluation_times_out_and_the_batch_completes(
+    expected: dict[int, Measures],
+) -> None:
+    with EvaluationPool(workers=2, timeout=1.0, evaluate_fn=hanging) as pool:
+        started = time.monotonic()
+        results = pool.map([marked("hang"), task(1), task(2)])
+        elapsed = time.monotonic() - started
+    assert results[1:] == [expected[1], expected[2]]
+    assert not results[0].valid
+    assert results[0].failure == "timed out after 1 s, retried 1x"
+    assert elapsed < 60.0  # not the hour the evaluation asked for
+
+
+def test_an_exception_becomes_a_failed_result_without_killing_the_worker(
+    expected: dict[int, Measures],
+) -> None:
+    with EvaluationPool(workers=1, evaluate_fn=raising) as pool:
+        pids = pool.worker_pids()
+        results = pool.map([marked("raise"), task(3)])
+        assert pool.worker_pids() == pids
+    assert results[0].failure == "error: ValueError: no such robot"
+    assert results[1] == expected[3]
+
+
+def test_a_malformed_genotype_fails_cleanly_in_process() -> None:
+    (m,) = EvaluationPool(workers=0).map([marked("{not json")])
+    assert not m.valid
+    assert m.failure is not None and m.failure.startswith("error: UsageError: genotype")
+
+
+@pytest.mark.parametrize(
+    ("workers", "timeout", "key"),
+    [(-1, None, "workers"), (2, 0.0, "timeout"), (1.5, None, "workers")],
+)
+def test_bad_pool_settings_name_the_field(workers: int, timeout: float | None, key: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        EvaluationPool(workers=workers, timeout=timeout)
+    assert info.value.key == key
