@@ -1,0 +1,130 @@
+"""The Ray executor on a real local cluster: same results as the pool, crash and hang recovery.
+
+One local Ray cluster (2 CPUs) serves the whole session; starting one takes seconds.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from revolt.body import BodyLimits
+from revolt.cli import cli
+from revolt.config import ExecutorSettings
+from revolt.errors import ConfigError, UsageError
+from revolt.genotype import GenotypeSettings, random_genotype, to_json
+from revolt.ray_executor import RayExecutor
+from revolt.sim import EvalTask, Measures, SimSettings, evaluate_task
+from revolt.store import open_store
+
+ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'revolt[ray]')")
+
+pytestmark = pytest.mark.ray
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / "experiments.toml"
+SETTINGS = SimSettings(duration=1.0)
+LIMITS = BodyLimits()
+
+
+@pytest.fixture(scope="session")
+def ray_cluster() -> Iterator[None]:
+    """A local Ray cluster of 2 CPUs for the session; executors join it and leave it up."""
+    ray.init(num_cpus=2, include_dashboard=False, logging_level=logging.WARNING)
+    # The injected functions below live in a test module the workers cannot import.
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    yield
+    ray.shutdown()
+
+
+def task(seed: int) -> EvalTask:
+    genotype = random_genotype(np.random.default_rng(seed), GenotypeSettings())
+    return EvalTask(to_json(genotype), SETTINGS, LIMITS)
+
+
+def marked(marker: str) -> EvalTask:
+    """A task whose genotype text tells :func:`misbehaving` what to do."""
+    return EvalTask(marker, SETTINGS, LIMITS)
+
+
+def misbehaving(t: EvalTask) -> Measures:
+    """Evaluates real robots; hangs, kills its worker or raises on marked tasks."""
+    if t.genotype_json == "hang":
+        time.sleep(3600)
+    if t.genotype_json == "crash":
+        os._exit(3)
+    if t.genotype_json == "raise":
+        raise ValueError("no such robot")
+    return evaluate_task(t)
+
+
+def evolve(db: Path, *extra: str) -> None:
+    args = ["evolve", "--config", str(CONFIG), "--profile", "tiny", "--db", str(db), "--quiet"]
+    result = CliRunner().invoke(cli, [*args, *extra])
+    assert result.exit_code == 0, result.output
+
+
+def tables(db: Path) -> list[pd.DataFrame]:
+    """Everything a run stores, minus the timing columns."""
+    with open_store(db, create=False) as store:
+        generations = store.generation_frame().drop(columns=["wall_time"])
+        return [store.export_frame(), store.population_frame(), generations]
+
+
+def test_tiny_profile_on_ray_equals_the_pool(ray_cluster: None, tmp_path: Path) -> None:
+    evolve(tmp_path / "pool.db", "--executor", "pool", "--workers", "2")
+    evolve(tmp_path / "ray.db", "--executor", "ray", "--workers", "2")
+    pool, on_ray = tables(tmp_path / "pool.db"), tables(tmp_path / "ray.db")
+    assert len(pool[0]) == 2 * (4 + 2 * 4)  # two experiments, mu + generations * lam robots
+    assert pool[0]["valid"].any()
+    for expected, got in zip(pool, on_ray, strict=True):
+        pd.testing.assert_frame_equal(got, expected)
+
+
+def test_results_come_back_in_input_order(ray_cluster: None) -> None:
+    tasks = [task(seed) for seed in (5, 6, 7, 8, 9)]
+    with RayExecutor(ExecutorSettings(kind="ray", workers=2)) as executor:
+        got = executor.map(tasks)
+    assert got == [evaluate_task(t) for t in tasks]
+    assert ray.is_initialized()  # a cluster the executor joined is left running
+
+
+def test_hang_crash_and_error_become_failed_measures(ray_cluster: None) -> None:
+    tasks = [task(1), marked("hang"), marked("crash"), marked("raise"), task(2)]
+    settings = ExecutorSettings(kind="ray", workers=2, timeout=3.0)
+    finished: list[int] = []
+    with RayExecutor(settings, evaluate_fn=misbehaving) as executor:
+        got = executor.map(tasks, on_result=lambda index, _m: finished.append(index))
+    assert sorted(finished) == list(range(len(tasks)))
+    assert got[0] == evaluate_task(tasks[0])
+    assert got[4] == evaluate_task(tasks[4])
+    hang, crash, error = got[1], got[2], got[3]
+    assert not hang.valid and hang.failure == "timed out after 3 s, retried 1x"
+    assert not crash.valid and crash.failure is not None
+    assert crash.failure.startswith("worker crashed") and crash.failure.endswith("retried 1x")
+    assert not error.valid and error.failure == "error: ValueError: no such robot"
+    assert hang.remaining_charge == 0.0 and hang.energy == SETTINGS.capacity
+
+
+def test_an_empty_batch_needs_no_cluster() -> None:
+    assert RayExecutor(ExecutorSettings(kind="ray")).map([]) == []
+
+
+def test_a_local_cluster_needs_a_worker() -> None:
+    with pytest.raises(ConfigError, match="workers: at least 1 for the Ray executor"):
+        RayExecutor(ExecutorSettings(kind="ray", workers=0))
+
+
+def test_missing_ray_is_a_one_line_hint(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # makes `import ray` fail
+    with pytest.raises(UsageError, match=r"pip install 'revolt\[ray\]'"):
+        RayExecutor(ExecutorSettings(kind="ray")).start()
