@@ -32,7 +32,7 @@ def test_calibration_simulates_maximum_size_robots_for_the_full_run() -> None:
     assert data["median_energy"] == pytest.approx(np.median(energies))
     assert data["sd_energy"] == pytest.approx(energies.std(ddof=1))
     assert data["capacity"] == pytest.approx(energies.mean() * 10 / 12)
-    assert PAPER_RATIO == pytest.approx(10 / 12)
+    assert pytest.approx(10 / 12) == PAPER_RATIO
 
 
 def test_maximum_size_genotypes_prefers_the_largest_bodies() -> None:

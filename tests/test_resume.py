@@ -89,7 +89,9 @@ def test_sigkill_then_resume_equals_uninterrupted(
     config: Path, uninterrupted: Path, tmp_path: Path, after: int
 ) -> None:
     db = tmp_path / "killed.db"
-    process = subprocess.Popen(command(config, db), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    process = subprocess.Popen(
+        command(config, db), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
     wait_for(db, after, process)
     # land the kill at a varying moment inside the next generation's evaluations
     time.sleep(float(np.random.default_rng(after).uniform(0.0, 0.3)))
