@@ -5,7 +5,7 @@ from __future__ import annotations
 import io
 import json
 import math
-from typing import Any
+from typing import Any, Literal
 
 import pandas as pd
 from rich.console import Console
@@ -16,6 +16,7 @@ from revolt.analysis.tables import Table
 from revolt.errors import UsageError
 
 TABLE_FORMATS = ("rich", "csv", "json", "md")
+_SHORT = {"remaining_charge": "charge"}  # keeps the summary within a terminal's width
 
 
 def _cell(value: Any) -> str:
@@ -36,12 +37,46 @@ def _rows(frame: pd.DataFrame) -> list[list[str]]:
     return [[_cell(v) for v in row] for row in frame.itertuples(index=False)]
 
 
+def _compact(frame: pd.DataFrame) -> tuple[pd.DataFrame, set[str]]:
+    """For reading: each ``X_median``/``X_q1``/``X_q3`` triple as one ``X`` column.
+
+    Returns the frame and the names of the merged columns (cells "median [q1, q3]").
+    """
+    out = pd.DataFrame(index=frame.index)
+    merged = set()
+    for column in frame.columns:
+        name = str(column)
+        if name.endswith(("_q1", "_q3")):
+            continue
+        if name.endswith("_median") and {f"{name[:-7]}_q1", f"{name[:-7]}_q3"} <= set(frame):
+            base = name[:-7]
+            label = _SHORT.get(base, base)
+            merged.add(label)
+            out[label] = [
+                f"{_cell(m)} [{_cell(a)}, {_cell(b)}]"
+                for m, a, b in zip(
+                    frame[name], frame[f"{base}_q1"], frame[f"{base}_q3"], strict=True
+                )
+            ]
+        else:
+            out[name] = frame[column]
+    return out, merged
+
+
+def _legend(merged: set[str]) -> list[str]:
+    return [f"Cells of {', '.join(sorted(merged))}: median [q1, q3]"] if merged else []
+
+
 def to_rich(table: Table, console: Console) -> None:
     """Print ``table`` as a Rich table, with the test and notes beneath it."""
-    out = RichTable(title=table.title)
-    for column in table.frame.columns:
-        out.add_column(str(column), justify="left" if column == "experiment" else "right")
-    for row in _rows(table.frame):
+    frame, merged = _compact(table.frame)
+    out = RichTable(title=table.title, caption=" ".join(_legend(merged)) or None)
+    for column in frame.columns:
+        justify: Literal["left", "right"] = "left" if column == "experiment" else "right"
+        # Names and counts stay whole; the long "median [q1, q3]" cells may wrap.
+        whole = str(column) not in merged
+        out.add_column(str(column), justify=justify, overflow="fold", no_wrap=whole)
+    for row in _rows(frame):
         out.add_row(*row)
     console.print(out)
     if table.welch is not None:
@@ -52,10 +87,12 @@ def to_rich(table: Table, console: Console) -> None:
 
 def to_markdown(table: Table) -> str:
     """``table`` as a GitHub-flavoured Markdown table with its title, test and notes."""
-    header = [str(c) for c in table.frame.columns]
+    frame, merged = _compact(table.frame)
+    header = [str(c) for c in frame.columns]
     lines = [f"**{table.title}**", "", "| " + " | ".join(header) + " |"]
     lines.append("|" + "|".join("---" for _ in header) + "|")
-    lines += ["| " + " | ".join(row) + " |" for row in _rows(table.frame)]
+    lines += ["| " + " | ".join(row) + " |" for row in _rows(frame)]
+    lines += ["", *_legend(merged)] if merged else []
     if table.welch is not None:
         lines += ["", _welch_line(table.welch)]
     lines += ["", *(f"Note: {note}" for note in table.notes)] if table.notes else []

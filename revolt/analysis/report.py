@@ -57,14 +57,15 @@ def _header(data: AnalysisData, source: str) -> str:
     lines = ["# revolt analysis", ""]
     if source:
         lines += [f"Database: `{source}`", ""]
-    lines += ["| experiment | formulation | seed | repetitions | generations | robots |"]
+    lines += ["| experiment | formulation | seed | repetitions | generations | final robots |"]
     lines += ["|---|---|---|---|---|---|"]
     for name in data.experiments:
         rows = pop[pop["experiment"] == name]
         seed = data.configs.get(name, {}).get("seed", "?")
+        final = int((rows["generation"] == rows["generation"].max()).sum())
         lines.append(
             f"| {name} | {rows['formulation'].iloc[0]} | {seed} | {rows['repetition'].nunique()} "
-            f"| {int(rows['generation'].max()) + 1} | {len(rows)} |"
+            f"| {rows['generation'].nunique()} | {final} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -81,12 +82,18 @@ def _figures(
             continue
         image, table = save_figure(figure, out / name, fmt)
         result.written += [image, table]
-        lines += [f"### {name}", ""]
+        lines += [f"### {name}", "", _caption(name), ""]
         if fmt in EMBEDDABLE:
             lines += [f"![{name}]({image.name})", ""]
         lines += [f"Image: [{image.name}]({image.name}); data: [{table.name}]({table.name})", ""]
         lines += [f"Note: {note}" for note in figure.notes]
     return "\n".join(lines) + "\n"
+
+
+def _caption(name: str) -> str:
+    # The first line of each figure function's docstring says what it shows.
+    doc = FIGURES[name].__doc__ or ""
+    return doc.strip().splitlines()[0] if doc.strip() else name
 
 
 def _tables(data: AnalysisData, out: Path, options: TableOptions, result: ReportResult) -> str:

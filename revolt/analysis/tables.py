@@ -44,9 +44,9 @@ class Table:
 
 
 def _group_table(
-    name: str, title: str, rows: pd.DataFrame, value: str, pair: tuple[str, str], notes: list[str]
+    name: str, title: str, rows: pd.DataFrame, value: str, pair: tuple[str, str]
 ) -> Table:
-    groups = [rows.loc[rows["experiment"] == exp, value].astype(float) for exp in pair]
+    groups = [rows.loc[rows["experiment"] == exp, value].astype(float).dropna() for exp in pair]
     frame = pd.DataFrame(
         {
             "experiment": list(pair),
@@ -56,10 +56,9 @@ def _group_table(
             f"sd_{value}": [g.std(ddof=1) for g in groups],
         }
     )
+    # When the test is undefined, welch.note says why; renderers print it with the p-value.
     welch = welch_test(groups[0].tolist(), groups[1].tolist(), pair)
-    if welch.note:
-        notes.append(f"Welch's t-test not defined: {welch.note}")
-    return Table(name, title, frame, welch, tuple(notes))
+    return Table(name, title, frame, welch)
 
 
 def speed_threshold_table(data: AnalysisData, options: TableOptions) -> Table:
@@ -68,7 +67,7 @@ def speed_threshold_table(data: AnalysisData, options: TableOptions) -> Table:
     final = final_generation(data, options.generation)
     fast = final[final["speed"] > options.threshold]
     title = f"Joints of final-generation robots faster than {options.threshold:g} cm/s"
-    return _group_table("speed-threshold", title, fast, "joints", pair, [])
+    return _group_table("speed-threshold", title, fast, "joints", pair)
 
 
 def joints_table(data: AnalysisData, options: TableOptions) -> Table:
@@ -77,7 +76,7 @@ def joints_table(data: AnalysisData, options: TableOptions) -> Table:
     final = final_generation(data, options.generation)
     chosen = final[final["joints"] == options.joints]
     title = f"Speed (cm/s) of final-generation robots with {options.joints} joints"
-    return _group_table("joints", title, chosen, "speed", pair, [])
+    return _group_table("joints", title, chosen, "speed", pair)
 
 
 def summary_table(data: AnalysisData, options: TableOptions) -> Table:
@@ -92,7 +91,7 @@ def summary_table(data: AnalysisData, options: TableOptions) -> Table:
     assert frame is not None  # SUMMARY_MEASURES is not empty
     counts = data.population.groupby(by, sort=True).size().rename("robots").reset_index()
     frame = counts.merge(frame, on=by)
-    return Table("summary", "Per-generation median and quartiles (q1, q3)", frame)
+    return Table("summary", "Per-generation median and quartiles", frame)
 
 
 TableFunction = Callable[[AnalysisData, TableOptions], Table]

@@ -1,0 +1,234 @@
+"""`revolt analyze` through Click's test runner on real SQLite files."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner, Result
+from test_analysis import synthetic_generations, synthetic_population
+from test_analysis_db import fill_database
+
+from revolt.analysis import FIGURES, TABLES
+from revolt.cli import cli
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def rows() -> pd.DataFrame:
+    return synthetic_population(seed=21, repetitions=2, generations=3, size=10)
+
+
+@pytest.fixture(scope="module")
+def database(rows: pd.DataFrame, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("cli") / "results.db"
+    fill_database(path, rows, synthetic_generations(rows))
+    return path
+
+
+@pytest.fixture(scope="module")
+def single(rows: pd.DataFrame, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("cli-single") / "battery.db"
+    battery = rows[rows["experiment"] == "battery"]
+    fill_database(path, battery, synthetic_generations(battery), {"battery": "nsga2"})
+    return path
+
+
+def run(*args: str | Path) -> Result:
+    return CliRunner().invoke(cli, ["analyze", *(str(a) for a in args)])
+
+
+def assert_one_line_error(result: Result, *fragments: str) -> None:
+    assert result.exit_code == 2, result.output
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1, result.output
+    assert lines[0].startswith("Error: ")
+    assert "Traceback" not in result.output
+    for fragment in fragments:
+        assert fragment in lines[0]
+
+
+@pytest.mark.parametrize("name", list(FIGURES))
+def test_each_figure_writes_an_image_and_its_data(
+    database: Path, name: str, tmp_path: Path
+) -> None:
+    result = run("--db", database, "--figure", name, "--out", tmp_path)
+    assert result.exit_code == 0, result.output
+    image = tmp_path / f"{name}.png"
+    assert image.read_bytes().startswith(PNG_SIGNATURE)
+    assert image.stat().st_size > 5_000
+    assert len(pd.read_csv(tmp_path / f"{name}.csv")) > 0
+    assert f"wrote {image}" in result.output
+
+
+@pytest.mark.parametrize(("args", "suffix"), [(("--format", "pdf"), "pdf"), ((), "svg")])
+def test_figure_formats(database: Path, tmp_path: Path, args: tuple[str, ...], suffix: str) -> None:
+    out = tmp_path / "plot.svg" if not args else tmp_path / "plots"
+    result = run("--db", database, "--figure", "pareto", "--out", out, *args)
+    assert result.exit_code == 0, result.output
+    image = out if not args else out / "pareto.pdf"
+    head = image.read_bytes()[:2000]
+    assert head.startswith(b"%PDF") if suffix == "pdf" else b"<svg" in head
+    assert image.with_suffix(".csv").exists()
+
+
+@pytest.mark.parametrize("name", list(TABLES))
+def test_each_table_prints_as_rich_csv_json_and_markdown(database: Path, name: str) -> None:
+    rich = run("--db", database, "--table", name)
+    assert rich.exit_code == 0, rich.output
+    assert "experiment" in rich.output and "battery" in rich.output
+    csv = run("--db", database, "--table", name, "--format", "csv")
+    assert csv.exit_code == 0, csv.output
+    frame = pd.read_csv(pd.io.common.StringIO(csv.output))
+    assert set(frame["experiment"]) == {"baseline", "battery"}
+    document = json.loads(run("--db", database, "--table", name, "--format", "json").output)
+    assert document["table"] == name
+    assert len(document["rows"]) == len(frame)
+    markdown = run("--db", database, "--table", name, "--format", "md").output
+    assert markdown.count("\n| ") == len(frame) + 1  # header and one line per row
+
+
+def test_table_values_match_a_direct_computation(database: Path, rows: pd.DataFrame) -> None:
+    result = run("--db", database, "--table", "joints", "--joints", "5", "--format", "json")
+    document = json.loads(result.output)
+    final = rows[rows["generation"] == 2]
+    for row in document["rows"]:
+        speeds = final.loc[
+            (final["experiment"] == row["experiment"]) & (final["joints"] == 5), "speed"
+        ]
+        assert row["robots"] == len(speeds)
+        if len(speeds):
+            assert row["mean_speed"] == pytest.approx(speeds.mean())
+    assert document["welch"] is not None
+
+
+def test_table_to_a_file_takes_the_format_from_the_suffix(database: Path, tmp_path: Path) -> None:
+    out = tmp_path / "tables" / "summary.json"
+    result = run("--db", database, "--table", "summary", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert json.loads(out.read_text())["table"] == "summary"
+
+
+def test_all_writes_every_figure_table_and_the_report(database: Path, tmp_path: Path) -> None:
+    out = tmp_path / "report"
+    result = run("--db", database, "--all", "--out", out)
+    assert result.exit_code == 0, result.output
+    report = (out / "report.md").read_text()
+    for name in FIGURES:
+        assert (out / f"{name}.png").exists() and (out / f"{name}.csv").exists()
+        assert f"### {name}" in report and f"]({name}.png)" in report
+    for name in TABLES:
+        assert (out / f"{name}.csv").exists() and f"### {name}" in report
+    assert "2021" in report  # the seed, from the stored config
+    assert "Skipped" not in report
+
+
+def test_all_on_one_experiment_skips_comparisons_and_says_why(single: Path, tmp_path: Path) -> None:
+    result = run("--db", single, "--all", "--out", tmp_path)
+    assert result.exit_code == 0, result.output
+    report = (tmp_path / "report.md").read_text()
+    assert "## Skipped" in report
+    for name in ("speed", "battery", "balance", "size-speed"):
+        assert f"**figure {name}**" in report and not (tmp_path / f"{name}.png").exists()
+        assert f"skipped figure {name}" in result.output
+    for name in ("pareto", "bodies", "hypervolume"):
+        assert (tmp_path / f"{name}.png").exists()
+    assert "**table joints**" in report and (tmp_path / "summary.csv").exists()
+
+
+def test_explicit_comparison_on_one_experiment_is_an_error(single: Path) -> None:
+    assert_one_line_error(run("--db", single, "--figure", "speed"), "only 1", "battery")
+    assert_one_line_error(run("--db", single, "--table", "joints"), "only 1")
+
+
+def test_missing_database_is_one_line(tmp_path: Path) -> None:
+    missing = tmp_path / "nothing.db"
+    assert_one_line_error(run("--db", missing, "--figure", "speed"), str(missing))
+    assert not missing.exists()
+
+
+def test_a_file_that_is_not_revolts_is_refused(tmp_path: Path) -> None:
+    other = tmp_path / "other.db"
+    with sqlite3.connect(other) as connection:
+        connection.execute("CREATE TABLE things (x INTEGER)")
+    before = other.read_bytes()
+    assert_one_line_error(run("--db", other, "--table", "summary"))
+    assert other.read_bytes() == before
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (("--figure", "speed", "--experiment", "ghost"), "no experiment named ghost"),
+        (("--figure", "pareto", "--generation", "7"), "has no generation 7"),
+        (("--figure", "nope"), "unknown figure nope"),
+        (("--table", "nope"), "unknown table nope"),
+        (("--figure", "speed", "--format", "csv"), "figures take --format"),
+        (("--table", "summary", "--format", "png"), "tables take --format"),
+        (("--all", "--format", "md"), "--all writes figures"),
+        (("--figure", "speed", "--table", "summary"), "exactly one of"),
+        ((), "exactly one of"),
+        (("--figure", "speed", "--generation", "-1"), "--generation"),
+        (("--figure", "balance", "--battery-experiment", "ghost"), "no experiment named ghost"),
+    ],
+)
+def test_bad_requests_are_one_line_exit_2(
+    database: Path, args: tuple[str, ...], fragment: str
+) -> None:
+    assert_one_line_error(run("--db", database, *args), fragment)
+
+
+def test_experiment_option_restricts_the_data(database: Path) -> None:
+    result = run(
+        "--db", database, "--table", "summary", "--experiment", "battery", "--format", "csv"
+    )
+    assert result.exit_code == 0, result.output
+    assert set(pd.read_csv(pd.io.common.StringIO(result.output))["experiment"]) == {"battery"}
+
+
+def test_help_has_an_example() -> None:
+    result = run("--help")
+    assert result.exit_code == 0
+    assert "Example: revolt analyze" in result.output
+
+
+def assert_full_report(db: Path, out: Path) -> str:
+    """``revolt analyze --all`` on any two-experiment database: every file, named in the report."""
+    result = run("--db", db, "--all", "--out", out)
+    assert result.exit_code == 0, result.output
+    report = (out / "report.md").read_text()
+    for name in FIGURES:
+        image = out / f"{name}.png"
+        assert image.read_bytes().startswith(PNG_SIGNATURE), name
+        assert image.stat().st_size > 5_000, name
+        assert len(pd.read_csv(out / f"{name}.csv")) > 0, name
+        assert f"![{name}]({name}.png)" in report
+    for name in TABLES:
+        assert (out / f"{name}.csv").exists() and f"### {name}" in report
+    return report
+
+
+def test_report_on_stored_rows_with_failed_robots(filled_db: Path, tmp_path: Path) -> None:
+    # filled_db holds a failed robot (NaN balance, valid False) in every generation.
+    report = assert_full_report(filled_db, tmp_path / "report")
+    assert "## Skipped" not in report
+    summary = pd.read_csv(tmp_path / "report" / "summary.csv")
+    assert summary["balance_median"].notna().all()
+
+
+@pytest.mark.slow
+def test_report_from_a_real_tiny_evolution(tmp_path: Path) -> None:
+    db = tmp_path / "tiny.db"
+    config = Path(__file__).resolve().parents[1] / "experiments.toml"
+    args = ["evolve", "--config", str(config), "--profile", "tiny", "--db", str(db), "--quiet"]
+    evolved = CliRunner().invoke(cli, [*args, "--workers", "1"])
+    assert evolved.exit_code == 0, evolved.output
+    report = assert_full_report(db, tmp_path / "report")
+    assert "| baseline | speed |" in report and "| battery | nsga2 |" in report
+    pareto = pd.read_csv(tmp_path / "report" / "pareto.csv")
+    assert set(pareto["generation"]) == {2}  # tiny: generations 0..2
+    assert pareto.groupby("experiment")["non_dominated"].any().all()
