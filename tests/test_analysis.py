@@ -326,3 +326,21 @@ def test_bodies_figure_caps_the_number_of_drawings(data: AnalysisData) -> None:
     assert cut, "the synthetic fronts should hold more than one robot"
     for exp in cut:
         assert f"{exp}: drew the 1 fastest of {sizes[exp]} robots" in result.notes
+
+
+def test_failed_robots_are_never_on_the_front() -> None:
+    population = synthetic_population(seed=9)
+    last = population["generation"] == population["generation"].max()
+    # The fastest, fullest robot of each experiment failed: it would dominate everything.
+    best = population[last].groupby("experiment")["speed"].idxmax()
+    population.loc[best, ["speed", "remaining_charge", "valid"]] = [50.0, 10.0, False]
+    data = AnalysisData(population, synthetic_generations(population))
+    points = pareto_points(data).set_index("robot_id")
+    failed = population.loc[best, "robot_id"]
+    assert not points.loc[failed, "non_dominated"].any()
+    valid = points[points["valid"]]
+    for _, rows in valid.groupby("experiment"):
+        xy = rows[["speed", "remaining_charge"]].to_numpy()
+        for (x, y), flag in zip(xy, rows["non_dominated"], strict=True):
+            better = (xy[:, 0] >= x) & (xy[:, 1] >= y) & ((xy[:, 0] > x) | (xy[:, 1] > y))
+            assert flag == (not better.any())

@@ -143,16 +143,19 @@ def pareto_points(data: AnalysisData, generation: int | None = None) -> pd.DataF
     """Final-generation robots of all runs with a ``non_dominated`` flag per experiment.
 
     Speed and remaining charge are both maximised; the front is taken over the pooled
-    robots of all repetitions, as in the paper.
+    robots of all repetitions, as in the paper. As in evolution's own front, robots whose
+    evaluation failed (``valid`` false) are plotted but never on the front.
     """
     final = final_generation(data, generation)
     columns = ["experiment", "repetition", "generation", "robot_id", "speed", "remaining_charge"]
-    extra = [c for c in ("joints", "bricks") if c in final.columns]
+    extra = [c for c in ("joints", "bricks", "valid") if c in final.columns]
     parts = []
     for _, rows in final.groupby("experiment", sort=True):
         rows = rows[columns + extra].dropna(subset=["speed", "remaining_charge"]).copy()
-        objectives = rows[["speed", "remaining_charge"]].to_numpy(dtype=float)
-        rows["non_dominated"] = non_dominated_ranks(objectives) == 0
+        valid = rows["valid"].astype(bool) if "valid" in rows else pd.Series(True, rows.index)
+        objectives = rows.loc[valid, ["speed", "remaining_charge"]].to_numpy(dtype=float)
+        rows["non_dominated"] = False
+        rows.loc[valid, "non_dominated"] = non_dominated_ranks(objectives) == 0
         parts.append(rows)
     return pd.concat(parts, ignore_index=True)
 
