@@ -64,6 +64,10 @@ def _register() -> None:
 
     cli.add_command(analyze.analyze)
 
+    from revolt.cli import replay
+
+    cli.add_command(replay.replay)
+
 
 _register()
 

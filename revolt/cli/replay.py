@@ -1,0 +1,206 @@
+"""`revolt replay`: re-simulate a stored robot, check its measures, export what it does."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import click
+from rich.console import Console
+from rich.table import Table
+
+from revolt.body import Robot, save_body_png, to_urdf
+from revolt.cli.options import db_option
+from revolt.errors import RevoltError, UsageError
+from revolt.replay import (
+    BEST_BY,
+    GuiViewer,
+    ReplayRecorder,
+    ReplayResult,
+    TrajectoryRecorder,
+    VideoRecorder,
+    best_robot,
+    flat_measures,
+    parse_size,
+    rebuild,
+    replay_settings,
+    require_display,
+    same_value,
+)
+from revolt.replay import replay as replay_robot
+from revolt.store import RobotRecord, open_store
+
+_PATH = click.Path(dir_okay=False, path_type=Path)
+
+
+@click.command()
+@click.argument("robot_id", required=False)
+@db_option
+@click.option("--best", is_flag=True, help="Replay the top robot of the last generation.")
+@click.option("--experiment", help="With --best: the experiment (needed if several are stored).")
+@click.option(
+    "--by",
+    type=click.Choice(BEST_BY),
+    default=None,
+    help="With --best: rank by speed (ties: charge) or by charge (ties: speed). [default: speed]",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+@click.option("--urdf", "urdf_path", type=_PATH, help="Write the robot's URDF here.")
+@click.option("--png", "png_path", type=_PATH, help="Write its top-down drawing here.")
+@click.option("--trajectory", "trajectory_path", type=_PATH, help="Write a CSV per control step.")
+@click.option("--video", "video_path", type=_PATH, help="Render the run to an .mp4 or .gif.")
+@click.option("--fps", type=float, default=10.0, show_default=True, help="Video frames per s.")
+@click.option("--size", default="320x240", show_default=True, help="Video size, WIDTHxHEIGHT.")
+@click.option("--gui", is_flag=True, help="Watch the run in PyBullet's window (needs a display).")
+@click.option("--duration", type=float, help="Simulated seconds instead of the stored ones.")
+def replay(
+    robot_id: str | None,
+    db: str,
+    best: bool,
+    experiment: str | None,
+    by: str | None,
+    as_json: bool,
+    urdf_path: Path | None,
+    png_path: Path | None,
+    trajectory_path: Path | None,
+    video_path: Path | None,
+    fps: float,
+    size: str,
+    gui: bool,
+    duration: float | None,
+) -> None:
+    """Re-simulate a stored robot and check that it reproduces its stored measures.
+
+    Stored and replayed measures must be identical to the last bit; if they are not, the
+    command says which differ and exits with status 1. With --duration the run is longer
+    or shorter than the stored one, so nothing is compared.
+
+    The trajectory CSV has one row per control step: time, core x, y, z (m), roll, pitch,
+    yaw (rad), one angle per joint (rad), power (mean W over the interval ending at that
+    row) and charge (J left).
+
+    Example: revolt replay battery-r0-g2-i1 --db results.db --video run.mp4 --trajectory run.csv
+
+    Example: revolt replay --best --experiment battery --by charge --json
+    """
+    _check_choice(robot_id, best, experiment, by)
+    if gui:
+        require_display()
+    frame_size = parse_size(size)
+    with open_store(db, create=False) as store:
+        if best:
+            robot_id = best_robot(store, experiment, by or "speed")
+        assert robot_id is not None  # _check_choice made sure of it
+        record = store.robot(robot_id)
+    robot = rebuild(record)
+    trajectory, recorders = _recorders(record, trajectory_path, video_path, fps, frame_size)
+    files = _write_files(robot, record, urdf_path, png_path)
+    if gui:
+        recorders.append(GuiViewer(to_urdf(robot)))
+    result = replay_robot(record, duration, recorders)
+    if trajectory is not None and trajectory_path is not None:
+        trajectory.write_csv(trajectory_path)
+        files["trajectory"] = str(trajectory_path)
+    if video_path is not None:
+        files["video"] = str(video_path)
+    _report(result, files, as_json)
+    if result.matched is False:
+        raise RevoltError(
+            f"replay of {result.robot_id} differs from the stored measures in: "
+            + ", ".join(result.differences)
+        )
+
+
+def _check_choice(robot_id: str | None, best: bool, experiment: str | None, by: str | None) -> None:
+    if best and robot_id is not None:
+        raise UsageError("give either ROBOT_ID or --best, not both")
+    if not best and robot_id is None:
+        raise UsageError("give a ROBOT_ID to replay, or --best")
+    if not best and (experiment is not None or by is not None):
+        raise UsageError("--experiment and --by choose the robot for --best; add --best")
+
+
+def _write_files(
+    robot: Robot, record: RobotRecord, urdf_path: Path | None, png_path: Path | None
+) -> dict[str, str]:
+    files: dict[str, str] = {}
+    if urdf_path is not None:
+        _write(urdf_path, lambda path: path.write_text(to_urdf(robot, name=record.row.id)))
+        files["urdf"] = str(urdf_path)
+    if png_path is not None:
+        _write(png_path, lambda path: save_body_png(robot.body, path))
+        files["png"] = str(png_path)
+    return files
+
+
+def _write(path: Path, writer: Callable[[Path], Any]) -> None:
+    try:
+        writer(path)
+    except OSError as exc:
+        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+def _recorders(
+    record: RobotRecord,
+    trajectory_path: Path | None,
+    video_path: Path | None,
+    fps: float,
+    size: tuple[int, int],
+) -> tuple[TrajectoryRecorder | None, list[ReplayRecorder]]:
+    settings, _ = replay_settings(record)
+    recorders: list[ReplayRecorder] = []
+    trajectory = None
+    if trajectory_path is not None:
+        trajectory = TrajectoryRecorder(settings.capacity)
+        recorders.append(trajectory)
+    if video_path is not None:
+        recorders.append(VideoRecorder(video_path, settings.capacity, fps, size))
+    return trajectory, recorders
+
+
+def _report(result: ReplayResult, files: dict[str, str], as_json: bool) -> None:
+    if as_json:
+        click.echo(json.dumps({**result.to_dict(), "files": files}, sort_keys=True))
+        return
+    console = Console(highlight=False)
+    console.print(_table(result))
+    console.print(_verdict(result))
+    for kind, path in files.items():
+        console.print(f"{kind}: {path}")
+
+
+def _table(result: ReplayResult) -> Table:
+    title = f"Replay of {result.robot_id} ({result.experiment}, repetition {result.repetition})"
+    table = Table(title=title)
+    table.add_column("measure")
+    table.add_column("stored", justify="right")
+    table.add_column("replayed", justify="right")
+    table.add_column("same", justify="center")
+    stored, replayed = flat_measures(result.stored), flat_measures(result.replayed)
+    for key in dict.fromkeys([*stored, *replayed]):
+        old, new = stored.get(key, "-"), replayed.get(key, "-")
+        same = "-" if not result.checked else ("yes" if same_value(old, new) else "NO")
+        table.add_row(key, _show(old), _show(new), same)
+    if result.checked:
+        names = result.stored.get("descriptors", {})
+        wrong = [d for d in result.differences if d.startswith("descriptors.")]
+        table.add_row(f"descriptors ({len(names)})", "", "", "NO" if wrong else "yes")
+    return table
+
+
+def _show(value: Any) -> str:
+    # repr keeps every digit, so a reader can see that the floats are identical.
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def _verdict(result: ReplayResult) -> str:
+    if not result.checked:
+        return (
+            f"Duration overridden ({result.duration:g} s instead of the stored "
+            f"{result.stored_duration:g} s): measures not compared."
+        )
+    if result.matched:
+        return "Replay matches the stored measures exactly."
+    return "Replay DIFFERS from the stored measures."
