@@ -39,9 +39,11 @@ _SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
     help="Export only this experiment (repeatable; default: all).",
 )
 def export(db: str, fmt: str | None, out: str | None, experiments: tuple[str, ...]) -> None:
-    """Write every evaluated robot as one row: experiment, repetition, generation born,
-    robot id, parents, speed, remaining charge, energy, balance, lifetime, depleted,
-    valid, failure and the body descriptors, one column each.
+    """Export one tidy row per evaluated robot, as CSV or Parquet.
+
+    Columns: experiment, formulation, repetition, generation born, robot id, parents,
+    speed, remaining charge, energy, balance, lifetime, depleted, valid, failure and the
+    body descriptors, one column each.
 
     Rows are ordered by experiment, repetition, generation and birth order, so equal
     results give identical files. The file is written to --out (default

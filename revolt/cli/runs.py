@@ -30,7 +30,7 @@ _HEADERS = (
 @click.command()
 @db_option
 def runs(db: str) -> None:
-    """List the experiments and runs stored in a database, with status and progress.
+    """List the experiments and runs in a database, with status and progress.
 
     "generation" is the last committed generation out of the configured number (the
     initial population is generation 0); best speed (cm/s) and hypervolume are those of
