@@ -176,3 +176,19 @@ def test_asking_for_a_missing_experiment_names_it(database: Path) -> None:
         data = load_analysis(store, ["battery"])
     assert data.experiments == ["battery"]
     assert set(data.configs) == {"battery"}
+
+
+def test_an_experiment_without_generations_is_named(tmp_path: Path) -> None:
+    rows = synthetic_population(seed=4, repetitions=1, generations=1, size=4)
+    battery = rows[rows["experiment"] == "battery"]
+    path = tmp_path / "results.db"
+    fill_database(path, battery, synthetic_generations(battery), {"battery": "nsga2"})
+    with open_store(path) as store:
+        store.create_experiment("baseline", "speed", _config("baseline", "speed"), "test")
+    with open_store(path, create=False) as store:
+        with pytest.raises(UsageError, match="experiment baseline has no stored generation"):
+            load_analysis(store, ["baseline"])
+        data = load_analysis(store)
+    assert data.experiments == ["battery"]
+    with pytest.raises(UsageError, match=r"only 1 with data \(battery\)"):
+        make_figure("speed", data)
