@@ -12,7 +12,9 @@ from rich.console import Console
 from rich.table import Table
 
 from revolt.body import BodyLimits, Robot, descriptors, develop, save_body_png, to_urdf
+from revolt.errors import UsageError
 from revolt.genotype import Genotype, GenotypeSettings, random_genotype, to_json
+from revolt.sim import SimSettings, simulate
 
 
 def sample_genotype(seed: int, settings: GenotypeSettings | None = None) -> Genotype:
@@ -40,15 +42,35 @@ def describe(robot: Robot) -> dict[str, Any]:
     type=click.Path(dir_okay=False, path_type=Path),
     help="Write a drawing here.",
 )
-def sample(seed: int, as_json: bool, urdf_path: Path | None, png_path: Path | None) -> None:
+@click.option(
+    "--evaluate",
+    "run_evaluation",
+    is_flag=True,
+    help="Also simulate the robot (default simulation settings) and print its measures.",
+)
+@click.option("--duration", type=float, help="Simulated seconds for --evaluate (default 60).")
+def sample(
+    seed: int,
+    as_json: bool,
+    urdf_path: Path | None,
+    png_path: Path | None,
+    run_evaluation: bool,
+    duration: float | None,
+) -> None:
     """Develop a random robot and print its descriptors.
 
     Example: revolt sample --seed 3 --json --urdf robot.urdf --png robot.png
+
+    Example: revolt sample --seed 3 --evaluate --duration 10 --json
     """
+    if duration is not None and not run_evaluation:
+        raise UsageError("--duration only applies with --evaluate")
     settings = GenotypeSettings()
     genotype = sample_genotype(seed, settings)
     robot = develop(genotype, BodyLimits(), settings.iterations)
     report = describe(robot)
+    if run_evaluation:
+        report.update(_measures(robot, duration, with_pose=as_json))
     if urdf_path is not None:
         _write(urdf_path, lambda path: path.write_text(to_urdf(robot, name=f"sample{seed}")))
     if png_path is not None:
@@ -58,6 +80,16 @@ def sample(seed: int, as_json: bool, urdf_path: Path | None, png_path: Path | No
         click.echo(json.dumps(report, sort_keys=True))
     else:
         _print_table(seed, report)
+
+
+def _measures(robot: Robot, duration: float | None, with_pose: bool) -> dict[str, Any]:
+    """Simulate the robot and return its measures (descriptors are already reported)."""
+    settings = SimSettings() if duration is None else SimSettings(duration=duration)
+    measures = simulate(robot, settings).to_dict()
+    del measures["descriptors"]
+    if not with_pose:
+        del measures["final_pose"]  # seven raw floats do not fit a table
+    return measures
 
 
 def _write(path: Path, writer: Any) -> None:

@@ -1,0 +1,237 @@
+"""Benchmark of revolt's evaluation (run by ``make bench``).
+
+For three fixed robots (core + 1 joint, a 10-joint snake, the largest body the paper's
+limits allow: 10 joints and 20 bricks) it compares the wall time of a full
+``revolt.sim.evaluate`` call (develop, URDF, reset, load, battery, measures, checks)
+with the floor: a bare PyBullet loop that steps the same loaded robot for the same number
+of steps and sends it the same servo commands, and nothing else. Both runs produce the
+same trajectory, which the script checks. Then it times a batch of seeded random robots
+on an :class:`revolt.sim.EvaluationPool` of 1 and of 2 workers, and watches a worker's
+memory over many evaluations.
+
+Targets: overhead ratio <= 1.10, pool speed-up >= 1.85 on 2 cores. The last line printed
+is one JSON object with the figures.
+
+    .venv/bin/python scripts/bench.py [--duration 60] [--repeats 3] [--memory-evals 1000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pybullet as pb
+
+from revolt.body import BodyLimits, Robot, develop, to_urdf
+from revolt.genotype import Genotype, GenotypeSettings, Symbol, from_json, random_genotype, to_json
+from revolt.sim import EvalTask, EvaluationPool, SimSettings, evaluate, get_world
+
+LIMITS = BodyLimits()
+
+
+def _joint(name: str, phase: float) -> Symbol:
+    return Symbol(name, (2.0, phase, 3.0))
+
+
+def _genotype(sentence: Sequence[Symbol]) -> str:
+    """A genotype whose core rule is ``sentence``; other rules rewrite to themselves."""
+    rules = {
+        "C": (Symbol("C"), *sentence),
+        "B": (Symbol("B"),),
+        "AJ1": (_joint("AJ1", 1.0),),
+        "AJ2": (_joint("AJ2", 1.5),),
+    }
+    return to_json(Genotype(rules))
+
+
+def _arm(mount: str, extra_joint: bool) -> list[Symbol]:
+    """Joint, two bricks, joint, two bricks, joint, three bricks; then back to the core."""
+    add, brick = Symbol("addf"), Symbol("B")
+    arm = [Symbol(mount), _joint("AJ1", 1.2), add, brick, add, brick, add, _joint("AJ2", 1.7)]
+    arm += [add, brick, add, brick, add, _joint("AJ1", 2.1), add, brick, add, brick, add, brick]
+    if extra_joint:
+        arm += [add, _joint("AJ2", 2.5)]
+    return arm + [Symbol("moveb")] * 12
+
+
+def fixed_robots() -> dict[str, str]:
+    """Genotype JSON of the three benchmark robots, checked against their intended size."""
+    snake: list[Symbol] = []
+    for k in range(10):
+        snake += [Symbol("addf"), _joint("AJ1" if k % 2 == 0 else "AJ2", 1.0 + k / 10)]
+    robots = {
+        "small": _genotype([Symbol("addf"), _joint("AJ1", 1.0), Symbol("moveb")]),
+        "snake": _genotype(snake),
+        "largest": _genotype(_arm("addf", False) + _arm("addl", False) + _arm("addr", True)),
+    }
+    expected = {"small": (1, 0), "snake": (10, 0), "largest": (10, 20)}
+    for name, text in robots.items():
+        body = develop(from_json(text), LIMITS).body
+        if (body.joints, body.bricks) != expected[name]:
+            sys.exit(f"bench: robot {name} has {body.joints} joints and {body.bricks} bricks")
+    return robots
+
+
+def floor_run(robot: Robot, settings: SimSettings, steps: int) -> tuple[float, tuple[float, ...]]:
+    """Seconds of the bare loop (setup excluded) and the core's final pose."""
+    world = get_world()
+    world.reset(settings)
+    body = world.load(to_urdf(robot), settings)
+    joints = world.revolute_joints(body)
+    limits = [pb.getJointInfo(body, j, physicsClientId=world.client)[10:12] for j in joints]
+    every = settings.control_every
+    plan = {s: robot.brain.targets(s * settings.timestep).tolist() for s in range(0, steps, every)}
+    client = world.client
+    started = time.perf_counter()
+    for step in range(steps):
+        targets = plan.get(step)
+        if targets is not None:
+            for joint, target, (effort, velocity) in zip(joints, targets, limits, strict=True):
+                pb.setJointMotorControl2(
+                    body,
+                    joint,
+                    pb.POSITION_CONTROL,
+                    targetPosition=target,
+                    force=effort,
+                    maxVelocity=velocity,
+                    physicsClientId=client,
+                )
+        pb.stepSimulation(physicsClientId=client)
+    elapsed = time.perf_counter() - started
+    position, orientation = pb.getBasePositionAndOrientation(body, physicsClientId=client)
+    return elapsed, (*position, *orientation)
+
+
+def overhead(robots: dict[str, str], settings: SimSettings, repeats: int) -> dict[str, Any]:
+    """Best-of-``repeats`` times of revolt and of the floor for each robot."""
+    rows: dict[str, Any] = {}
+    for name, text in robots.items():
+        robot = develop(from_json(text), LIMITS)
+        revolt_best = floor_best = float("inf")
+        for _ in range(repeats):
+            started = time.perf_counter()
+            measures = evaluate(text, settings, LIMITS)
+            revolt_best = min(revolt_best, time.perf_counter() - started)
+            steps = round(measures.lifetime / settings.timestep)
+            floor_s, pose = floor_run(robot, settings, steps)
+            floor_best = min(floor_best, floor_s)
+            if pose != measures.final_pose:
+                sys.exit(f"bench: the floor loop of {name} did not reproduce revolt's run")
+        rows[name] = {
+            "steps": steps,
+            "revolt_s": revolt_best,
+            "floor_s": floor_best,
+            "ratio": revolt_best / floor_best,
+            "steps_per_s": steps / revolt_best,
+            "depleted": measures.depleted,
+        }
+    return rows
+
+
+def random_tasks(count: int, settings: SimSettings) -> list[EvalTask]:
+    rng = np.random.default_rng(2021)
+    genotypes = [random_genotype(rng, GenotypeSettings()) for _ in range(count)]
+    return [EvalTask(to_json(g), settings, LIMITS) for g in genotypes]
+
+
+def pool_times(tasks: list[EvalTask], repeats: int) -> dict[int, float]:
+    """Best wall time of one batch on 1 and on 2 workers (start-up excluded)."""
+    best: dict[int, float] = {}
+    for workers in (1, 2):
+        with EvaluationPool(workers) as pool:
+            pool.map(tasks[:workers])  # workers are up and warm
+            for _ in range(repeats):
+                started = time.perf_counter()
+                pool.map(tasks)
+                elapsed = time.perf_counter() - started
+                best[workers] = min(best.get(workers, elapsed), elapsed)
+    return best
+
+
+def _rss_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/status", encoding="ascii") as status:
+        for line in status:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def memory(evals: int) -> dict[str, float]:
+    """A worker's resident memory after a warm-up and after ``evals`` short evaluations."""
+    settings = SimSettings(duration=0.25)
+    tasks = random_tasks(50, settings)
+    with EvaluationPool(1) as pool:
+        pool.map(tasks)
+        (pid,) = pool.worker_pids()
+        start = _rss_mb(pid)
+        done = 0
+        while done < evals:
+            pool.map(tasks)
+            done += len(tasks)
+        end = _rss_mb(pid)
+    return {"evals": float(done), "rss_start_mb": start, "rss_end_mb": end}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="simulated s per robot")
+    parser.add_argument("--repeats", type=int, default=3, help="best of N timings")
+    parser.add_argument("--pool-tasks", type=int, default=24, help="random robots per batch")
+    parser.add_argument("--pool-duration", type=float, default=10.0, help="their simulated s")
+    parser.add_argument("--memory-evals", type=int, default=1000, help="evaluations watched")
+    args = parser.parse_args()
+    load_before = os.getloadavg()[0]
+    started = time.perf_counter()
+
+    settings = SimSettings(duration=args.duration)
+    rows = overhead(fixed_robots(), settings, args.repeats)
+    for name, row in rows.items():
+        print(
+            f"{name:8s} {row['steps']:6d} steps  revolt {row['revolt_s']:7.3f} s  "
+            f"floor {row['floor_s']:7.3f} s  ratio {row['ratio']:.3f}  "
+            f"{row['steps_per_s']:8.0f} steps/s",
+            file=sys.stderr,
+        )
+    ratio = sum(r["revolt_s"] for r in rows.values()) / sum(r["floor_s"] for r in rows.values())
+
+    tasks = random_tasks(
+        args.pool_tasks, dataclasses.replace(settings, duration=args.pool_duration)
+    )
+    best = pool_times(tasks, max(1, args.repeats - 1))
+    speedup = best[1] / best[2]
+    print(
+        f"pool     {len(tasks)} robots x {args.pool_duration:g} s: 1 worker {best[1]:.2f} s, "
+        f"2 workers {best[2]:.2f} s, speed-up {speedup:.2f}",
+        file=sys.stderr,
+    )
+    mem = memory(args.memory_evals)
+    print(
+        f"memory   worker RSS {mem['rss_start_mb']:.1f} MB -> {mem['rss_end_mb']:.1f} MB "
+        f"over {mem['evals']:.0f} evaluations",
+        file=sys.stderr,
+    )
+    result = {
+        "overhead_ratio": round(ratio, 3),
+        "overhead_ratio_per_robot": {k: round(r["ratio"], 3) for k, r in rows.items()},
+        "pool_speedup": round(speedup, 3),
+        "evals_per_s": round(len(tasks) / best[2], 2),
+        "evals_per_s_duration": args.pool_duration,
+        "sim_s_per_wall_s": round(len(tasks) * args.pool_duration / best[2], 1),
+        "duration": args.duration,
+        "rss_growth_mb": round(mem["rss_end_mb"] - mem["rss_start_mb"], 1),
+        "load_avg_before": round(load_before, 2),
+        "load_avg_after": round(os.getloadavg()[0], 2),
+        "bench_s": round(time.perf_counter() - started, 1),
+    }
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,61 @@
+"""`revolt sample --evaluate`: the sampled robot simulated through the real CLI."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from revolt.body import BodyLimits, develop
+from revolt.cli import cli
+from revolt.cli.sample import sample_genotype
+from revolt.genotype import to_json
+from revolt.sim import Measures, SimSettings, evaluate
+
+
+def run(*args: str) -> tuple[int, str]:
+    result = CliRunner().invoke(cli, ["sample", *args])
+    return result.exit_code, result.output
+
+
+def test_json_measures_match_the_library() -> None:
+    code, output = run("--seed", "3", "--evaluate", "--duration", "2", "--json")
+    assert code == 0, output
+    report = json.loads(output)
+    for key in ("speed", "remaining_charge", "energy", "balance", "lifetime", "joints"):
+        assert key in report
+    expected = evaluate(to_json(sample_genotype(3)), SimSettings(duration=2.0), BodyLimits())
+    fields = {k: v for k, v in report.items() if k in Measures.__dataclass_fields__}
+    assert Measures.from_dict({**fields, "descriptors": expected.descriptors}) == expected
+    assert report["joints"] == develop(sample_genotype(3)).body.joints
+    assert report["lifetime"] == 2.0
+    assert report["energy"] + report["remaining_charge"] == pytest.approx(SimSettings().capacity)
+
+
+def test_table_shows_the_measures() -> None:
+    code, output = run("--seed", "3", "--evaluate", "--duration", "1")
+    assert code == 0, output
+    for name in ("speed", "remaining_charge", "balance", "lifetime", "joints"):
+        assert name in output
+
+
+def test_without_evaluate_there_are_no_measures() -> None:
+    code, output = run("--seed", "3", "--json")
+    assert code == 0, output
+    assert "speed" not in json.loads(output)
+
+
+def test_bad_durations_are_one_line_usage_errors() -> None:
+    code, output = run("--seed", "3", "--evaluate", "--duration", "-1")
+    assert code == 2
+    assert output.strip() == "Error: duration: must be a number in (0, 3600] s (got -1.0)"
+    code, output = run("--seed", "3", "--duration", "5")
+    assert code == 2
+    assert output.strip() == "Error: --duration only applies with --evaluate"
+
+
+def test_help_shows_an_evaluate_example() -> None:
+    code, output = run("--help")
+    assert code == 0
+    assert "--evaluate" in output and "revolt sample --seed 3 --evaluate" in output
