@@ -3,20 +3,19 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 import pybullet as pb
 
+from revolt.body import BodyLimits, Robot, descriptors, develop, to_urdf
 from revolt.errors import RevoltError
+from revolt.genotype import from_json
 from revolt.sim.battery import discharge, make_meter
 from revolt.sim.measures import Measures, Pose, balance, exploit, failed, speed_cm_s
 from revolt.sim.settings import SimSettings
 from revolt.sim.world import get_world
-
-if TYPE_CHECKING:
-    from revolt.body import BodyLimits, Robot
 
 #: Joint targets in radians (joint order) at a simulated time in seconds.
 Targets = Callable[[float], npt.NDArray[np.float64]]
@@ -54,16 +53,11 @@ class Recorder(Protocol):
 
 def evaluate(genotype_json: str, settings: SimSettings, limits: BodyLimits) -> Measures:
     """Develop a genotype (its JSON form) within ``limits`` and simulate it."""
-    from revolt.body import develop
-    from revolt.genotype import from_json
-
     return simulate(develop(from_json(genotype_json), limits), settings)
 
 
 def simulate(robot: Robot, settings: SimSettings, recorder: Recorder | None = None) -> Measures:
     """Simulate a developed robot; see :func:`run_episode`."""
-    from revolt.body import descriptors, to_urdf
-
     return run_episode(
         to_urdf(robot), robot.brain.targets, settings, recorder, descriptors(robot.body)
     )
@@ -105,6 +99,9 @@ class _Episode:
         self.velocities = [float(velocity) for _, velocity in limits]
         self.start = self._pose()
         self.last_pose = self.start
+        self.states: Sequence[Any] = ()  # the latest joint states
+        self.rolls: list[float] = []
+        self.pitches: list[float] = []
 
     def _pose(self) -> Pose:
         position, orientation = pb.getBasePositionAndOrientation(
@@ -144,7 +141,34 @@ class _Episode:
         return reason
 
     def run(self, recorder: Recorder | None, body_descriptors: dict[str, float]) -> Measures:
-        """Step the physics, drain the battery, sample the tilt, watch for exploits."""
+        """Simulate, then turn what happened into measures."""
+        s = self.settings
+        steps_run, work, depleted, reason = self._loop(recorder)
+        if reason is None:
+            reason = self._check(self._joint_sum())
+        lifetime = steps_run * s.timestep
+        if reason is not None:
+            return failed(reason, s.capacity, lifetime, self.last_pose, body_descriptors)
+        if not self.rolls:
+            self._sample()
+        energy, remaining, _ = discharge(s.capacity, work)
+        return Measures(
+            speed=speed_cm_s(self.start, self.last_pose, lifetime),
+            remaining_charge=remaining,
+            energy=energy,
+            balance=balance(self.rolls, self.pitches),
+            lifetime=lifetime,
+            depleted=depleted,
+            final_pose=self.last_pose,
+            descriptors=body_descriptors,
+        )
+
+    def _loop(self, recorder: Recorder | None) -> tuple[int, float, bool, str | None]:
+        """The hot loop: step, drain the battery, sample the tilt, watch for exploits.
+
+        Returns the steps run, the work demanded (J), whether the battery ran out and an
+        exploit reason (or None).
+        """
         s = self.settings
         client, body, joints = self.client, self.body, self.joints
         step_sim, joint_states = pb.stepSimulation, pb.getJointStates
@@ -152,27 +176,23 @@ class _Episode:
         dt = s.timestep
         limit = s.capacity / dt  # the meter returns work / dt
         v_prev = [0.0] * len(joints)
-        states: Sequence[Any] = ()
-        work = 0.0
-        rolls: list[float] = []
-        pitches: list[float] = []
+        work = power = 0.0
         control_every, sample_every = s.control_every, s.sample_every
         next_control, next_sample = 0, sample_every
-        steps_run, reason, depleted = 0, None, False
-        power = 0.0
+        steps_run = 0
         for step in range(s.steps):
             if step == next_control:
                 next_control += control_every
-                reason = self._check(sum(x[1] + x[3] for x in states))
+                reason = self._check(self._joint_sum())
                 if reason is not None:
-                    break
+                    return steps_run, work * dt, False, reason
                 if recorder is not None:
                     self._record_control(recorder, step * dt, power, work * dt)
                 self._command(step * dt)
             step_sim(physicsClientId=client)
             steps_run = step + 1
             if joints:
-                states = joint_states(body, joints, physicsClientId=client)
+                self.states = states = joint_states(body, joints, physicsClientId=client)
                 if recorder is None:
                     work += meter(states, v_prev)
                 else:
@@ -181,35 +201,22 @@ class _Episode:
                     torques = [x[3] for x in states]
                     recorder.on_step(steps_run * dt, torques, list(v_prev), power * dt)
                 if work >= limit:
-                    depleted = True
-                    break
+                    return steps_run, work * dt, True, None
             if steps_run == next_sample:
                 next_sample += sample_every
-                self._sample(rolls, pitches)
-        if reason is None:
-            reason = self._check(sum(x[1] + x[3] for x in states))
-        lifetime = steps_run * dt
-        if reason is not None:
-            return failed(reason, s.capacity, lifetime, self.last_pose, body_descriptors)
-        if not rolls:
-            self._sample(rolls, pitches)
-        energy, remaining, _ = discharge(s.capacity, work * dt)
-        return Measures(
-            speed=speed_cm_s(self.start, self.last_pose, lifetime),
-            remaining_charge=remaining,
-            energy=energy,
-            balance=balance(rolls, pitches),
-            lifetime=lifetime,
-            depleted=depleted,
-            final_pose=self.last_pose,
-            descriptors=body_descriptors,
-        )
+                self._sample()
+        return steps_run, work * dt, False, None
 
-    def _sample(self, rolls: list[float], pitches: list[float]) -> None:
+    def _joint_sum(self) -> float:
+        """Sum of the last joint velocities and torques: NaN if any of them is."""
+        total: float = sum(x[1] + x[3] for x in self.states)
+        return total
+
+    def _sample(self) -> None:
         _, orientation = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
         roll, pitch, _ = pb.getEulerFromQuaternion(orientation)
-        rolls.append(roll)
-        pitches.append(pitch)
+        self.rolls.append(roll)
+        self.pitches.append(pitch)
 
     def _record_control(self, recorder: Recorder, t: float, power: float, used: float) -> None:
         angles: list[float] = []

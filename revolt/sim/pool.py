@@ -24,6 +24,7 @@ from multiprocessing.connection import Connection, wait
 from types import TracebackType
 from typing import Any
 
+from revolt.body import BodyLimits
 from revolt.errors import ConfigError, RevoltError
 from revolt.sim.evaluate import evaluate
 from revolt.sim.measures import Measures, failed
@@ -38,14 +39,11 @@ READY = "ready"
 
 @dataclass(frozen=True)
 class EvalTask:
-    """One evaluation to run: a genotype's JSON form and how to develop and simulate it.
-
-    ``limits`` is a :class:`revolt.body.BodyLimits`.
-    """
+    """One evaluation to run: a genotype's JSON form and how to develop and simulate it."""
 
     genotype_json: str
     settings: SimSettings
-    limits: Any
+    limits: BodyLimits
 
 
 EvaluateFn = Callable[[EvalTask], Measures]
