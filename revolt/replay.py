@@ -201,19 +201,7 @@ def replay(
     if duration is not None:
         settings = _with_duration(settings, duration)
     robot = rebuild(record)
-    watcher: Recorder | None = None
-    if len(recorders) == 1:
-        watcher = recorders[0]
-    elif recorders:
-        watcher = _Fanout(recorders)
-    try:
-        measures = simulate(robot, settings, watcher)
-        for recorder in recorders:
-            recorder.finish(measures)
-    finally:
-        for recorder in recorders:
-            recorder.close()
-    replayed = measures.to_dict()
+    replayed = _watched_run(robot, settings, recorders).to_dict()
     stored = {**record.row.measures, "descriptors": dict(record.row.descriptors)}
     checked = settings.duration == stored_duration
     differences: list[str] = []
@@ -232,6 +220,25 @@ def replay(
         checked=checked,
         differences=tuple(differences),
     )
+
+
+def _watched_run(
+    robot: Robot, settings: SimSettings, recorders: Sequence[ReplayRecorder]
+) -> Measures:
+    """Simulate with the recorders watching; none at all keeps the plain hot loop."""
+    watcher: Recorder | None = None
+    if len(recorders) == 1:
+        watcher = recorders[0]
+    elif recorders:
+        watcher = _Fanout(recorders)
+    try:
+        measures = simulate(robot, settings, watcher)
+        for recorder in recorders:
+            recorder.finish(measures)
+    finally:
+        for recorder in recorders:
+            recorder.close()
+    return measures
 
 
 def _with_duration(settings: SimSettings, duration: float) -> SimSettings:
@@ -658,6 +665,9 @@ class GuiViewer:
         self.client = pb.connect(mode)
         if self.client < 0:
             raise UsageError("PyBullet could not open its GUI window on this display")
+        self.window = mode == pb.GUI
+        if self.window:
+            pb.configureDebugVisualizer(pb.COV_ENABLE_GUI, 0, physicsClientId=self.client)
         self.realtime = realtime
         self.rate = rate
         self.hold = hold
@@ -732,6 +742,10 @@ class GuiViewer:
             )
             for joint, state in zip(self._joints, states, strict=True):
                 pb.resetJointState(self.body, joint, state[0], physicsClientId=self.client)
+            if self.window:  # keep the core in view, as the video camera does
+                pb.resetDebugVisualizerCamera(
+                    0.8, 45.0, -30.0, (position[0], position[1], 0.0), physicsClientId=self.client
+                )
         except pb.error:
             self._closed = True  # the window was closed: let the replay finish unwatched
             return
