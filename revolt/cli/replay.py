@@ -81,8 +81,8 @@ def replay(
     yaw (rad), one angle per joint (rad), power (mean W over the interval ending at that
     row) and charge (J left).
 
-    Example: revolt replay battery-r0-g2-i1 --db results.db --video run.mp4 --trajectory run.csv
-
+    \b
+    Example: revolt replay battery-r0-g2-i1 --video run.mp4 --trajectory run.csv
     Example: revolt replay --best --experiment battery --by charge --json
     """
     _check_choice(robot_id, best, experiment, by)
