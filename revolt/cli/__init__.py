@@ -68,6 +68,10 @@ def _register() -> None:
 
     cli.add_command(replay.replay)
 
+    from revolt.cli import regress
+
+    cli.add_command(regress.regress)
+
 
 _register()
 
