@@ -12,7 +12,7 @@ memory over many evaluations.
 Targets: overhead ratio <= 1.10, pool speed-up >= 1.85 on 2 cores. The last line printed
 is one JSON object with the figures.
 
-    .venv/bin/python scripts/bench.py [--duration 60] [--repeats 3] [--memory-evals 1000]
+    .venv/bin/python scripts/bench.py [--duration 60] [--repeats 3] [--memory-evals 2000]
 """
 
 from __future__ import annotations
@@ -20,7 +20,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import multiprocessing as mp
 import os
+import resource
 import sys
 import time
 from collections.abc import Sequence
@@ -155,6 +157,63 @@ def pool_times(tasks: list[EvalTask], repeats: int) -> dict[int, float]:
     return best
 
 
+class ForeignLoad:
+    """How many CPUs other programs kept busy while a block ran (from /proc/stat).
+
+    The machine is shared; a figure measured while someone else ran a test suite is not
+    revolt's. Busy CPU time of the whole machine minus this process's and its reaped
+    children's, divided by the wall time.
+    """
+
+    def __enter__(self) -> ForeignLoad:
+        self._busy, self._own, self._wall = _busy_s(), _own_s(), time.perf_counter()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        wall = time.perf_counter() - self._wall
+        foreign = (_busy_s() - self._busy) - (_own_s() - self._own)
+        self.cpus = max(0.0, foreign / wall)
+
+
+def _busy_s() -> float:
+    with open("/proc/stat", encoding="ascii") as stat:
+        fields = [int(x) for x in stat.readline().split()[1:]]
+    idle = fields[3] + fields[4]
+    return (sum(fields[:8]) - idle) / os.sysconf("SC_CLK_TCK")
+
+
+def _own_s() -> float:
+    me, children = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
+    )
+    return me.ru_utime + me.ru_stime + children.ru_utime + children.ru_stime
+
+
+def _burn(n: int) -> float:
+    started = time.perf_counter()
+    total = 0
+    for i in range(n):
+        total += i * i
+    return time.perf_counter() - started
+
+
+def machine_parallelism(n: int = 5_000_000) -> float:
+    """Speed-up of a pure-Python loop on 2 processes over 1: what the machine allows now.
+
+    On 2 idle cores it is close to 2; when other programs hold a core it drops, and so
+    must the pool's speed-up.
+    """
+    alone = _burn(n)
+    context = mp.get_context("spawn")
+    with context.Pool(2) as pool:
+        pool.map(_burn, [1000, 1000])  # both processes up before timing
+        started = time.perf_counter()
+        pool.map(_burn, [n, n], chunksize=1)
+        pair = time.perf_counter() - started
+    return 2.0 * alone / pair
+
+
 def _rss_mb(pid: int) -> float:
     with open(f"/proc/{pid}/status", encoding="ascii") as status:
         for line in status:
@@ -185,13 +244,14 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="best of N timings")
     parser.add_argument("--pool-tasks", type=int, default=24, help="random robots per batch")
     parser.add_argument("--pool-duration", type=float, default=10.0, help="their simulated s")
-    parser.add_argument("--memory-evals", type=int, default=1000, help="evaluations watched")
+    parser.add_argument("--memory-evals", type=int, default=2000, help="evaluations watched")
     args = parser.parse_args()
     load_before = os.getloadavg()[0]
     started = time.perf_counter()
 
     settings = SimSettings(duration=args.duration)
-    rows = overhead(fixed_robots(), settings, args.repeats)
+    with ForeignLoad() as overhead_load:
+        rows = overhead(fixed_robots(), settings, args.repeats)
     for name, row in rows.items():
         print(
             f"{name:8s} {row['steps']:6d} steps  revolt {row['revolt_s']:7.3f} s  "
@@ -204,11 +264,15 @@ def main() -> None:
     tasks = random_tasks(
         args.pool_tasks, dataclasses.replace(settings, duration=args.pool_duration)
     )
-    best = pool_times(tasks, max(1, args.repeats - 1))
+    with ForeignLoad() as pool_load:
+        parallelism = machine_parallelism()
+        best = pool_times(tasks, max(1, args.repeats - 1))
     speedup = best[1] / best[2]
     print(
         f"pool     {len(tasks)} robots x {args.pool_duration:g} s: 1 worker {best[1]:.2f} s, "
-        f"2 workers {best[2]:.2f} s, speed-up {speedup:.2f}",
+        f"2 workers {best[2]:.2f} s, speed-up {speedup:.2f} "
+        f"(other programs busy on {pool_load.cpus:.2f} CPUs meanwhile; a pure-Python "
+        f"loop scaled {parallelism:.2f}x)",
         file=sys.stderr,
     )
     mem = memory(args.memory_evals)
@@ -226,6 +290,9 @@ def main() -> None:
         "sim_s_per_wall_s": round(len(tasks) * args.pool_duration / best[2], 1),
         "duration": args.duration,
         "rss_growth_mb": round(mem["rss_end_mb"] - mem["rss_start_mb"], 1),
+        "foreign_cpus_overhead": round(overhead_load.cpus, 2),
+        "foreign_cpus_pool": round(pool_load.cpus, 2),
+        "machine_parallelism": round(parallelism, 2),
         "load_avg_before": round(load_before, 2),
         "load_avg_after": round(os.getloadavg()[0], 2),
         "bench_s": round(time.perf_counter() - started, 1),
