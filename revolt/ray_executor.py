@@ -99,10 +99,12 @@ class RayExecutor:
         address = self.settings.address
         options: dict[str, Any] = {"logging_level": logging.WARNING, "log_to_driver": False}
         if address is None:
-            # A local cluster of exactly ``workers`` CPUs, without the dashboard's web server.
+            # A new local cluster of exactly ``workers`` CPUs, without the dashboard's web
+            # server. "local" keeps Ray from joining a cluster that `ray start` left
+            # running on this machine instead.
             options.update(num_cpus=self.settings.workers, include_dashboard=False)
         try:
-            ray.init(address=address, **options)
+            ray.init(address=address or "local", **options)
         except (OSError, RuntimeError, ValueError) as exc:
             where = address or "a local cluster"
             text = str(exc).strip()

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import logging
 import os
+import subprocess
 import sys
 import time
 from collections.abc import Iterator
@@ -87,6 +88,25 @@ def test_tiny_profile_on_ray_equals_the_pool(ray_cluster: None, tmp_path: Path) 
     assert len(pool[0]) == 2 * (4 + 2 * 4)  # two experiments, mu + generations * lam robots
     assert pool[0]["valid"].any()
     for expected, got in zip(pool, on_ray, strict=True):
+        pd.testing.assert_frame_equal(got, expected)
+
+
+def test_a_driver_process_starts_and_stops_its_own_local_cluster(tmp_path: Path) -> None:
+    """Without --address, a driver starts a private cluster (even beside the session's)."""
+    command = [sys.executable, "-m", "revolt", "evolve", "--config", str(CONFIG)]
+    command += ["--profile", "tiny", "--experiment", "battery", "--quiet"]
+    for kind in ("pool", "ray"):
+        db = tmp_path / f"{kind}.db"
+        done = subprocess.run(
+            [*command, "--executor", kind, "--workers", "2", "--db", str(db)],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 0, done.stdout + done.stderr
+    for expected, got in zip(
+        tables(tmp_path / "pool.db"), tables(tmp_path / "ray.db"), strict=True
+    ):
         pd.testing.assert_frame_equal(got, expected)
 
 
