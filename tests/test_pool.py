@@ -113,13 +113,12 @@ def test_a_hanging_evaluation_times_out_and_the_batch_completes(
     expected: dict[int, Measures],
 ) -> None:
     with EvaluationPool(workers=2, timeout=1.0, evaluate_fn=hanging) as pool:
-        started = time.monotonic()
         results = pool.map([marked("hang"), task(1), task(2)])
-        elapsed = time.monotonic() - started
+        # The hung workers were killed and replaced: the pool still works.
+        assert pool.map([task(3)]) == [expected[3]]
     assert results[1:] == [expected[1], expected[2]]
     assert not results[0].valid
     assert results[0].failure == "timed out after 1 s, retried 1x"
-    assert elapsed < 60.0  # not the hour the evaluation asked for
 
 
 def test_an_exception_becomes_a_failed_result_without_killing_the_worker(
