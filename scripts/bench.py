@@ -18,7 +18,6 @@ is one JSON object with the figures.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import multiprocessing as mp
 import os
@@ -238,19 +237,9 @@ def memory(evals: int) -> dict[str, float]:
     return {"evals": float(done), "rss_start_mb": start, "rss_end_mb": end}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--duration", type=float, default=60.0, help="simulated s per robot")
-    parser.add_argument("--repeats", type=int, default=3, help="best of N timings")
-    parser.add_argument("--pool-tasks", type=int, default=24, help="random robots per batch")
-    parser.add_argument("--pool-duration", type=float, default=10.0, help="their simulated s")
-    parser.add_argument("--memory-evals", type=int, default=2000, help="evaluations watched")
-    args = parser.parse_args()
-    load_before = os.getloadavg()[0]
-    started = time.perf_counter()
-
+def overhead_part(args: argparse.Namespace) -> dict[str, Any]:
     settings = SimSettings(duration=args.duration)
-    with ForeignLoad() as overhead_load:
+    with ForeignLoad() as load:
         rows = overhead(fixed_robots(), settings, args.repeats)
     for name, row in rows.items():
         print(
@@ -260,43 +249,73 @@ def main() -> None:
             file=sys.stderr,
         )
     ratio = sum(r["revolt_s"] for r in rows.values()) / sum(r["floor_s"] for r in rows.values())
+    return {
+        "overhead_ratio": round(ratio, 3),
+        "overhead_ratio_per_robot": {k: round(r["ratio"], 3) for k, r in rows.items()},
+        "duration": args.duration,
+        "foreign_cpus_overhead": round(load.cpus, 2),
+    }
 
-    tasks = random_tasks(
-        args.pool_tasks, dataclasses.replace(settings, duration=args.pool_duration)
-    )
-    with ForeignLoad() as pool_load:
+
+def pool_part(args: argparse.Namespace) -> dict[str, Any]:
+    tasks = random_tasks(args.pool_tasks, SimSettings(duration=args.pool_duration))
+    with ForeignLoad() as load:
         parallelism = machine_parallelism()
         best = pool_times(tasks, max(1, args.repeats - 1))
     speedup = best[1] / best[2]
     print(
         f"pool     {len(tasks)} robots x {args.pool_duration:g} s: 1 worker {best[1]:.2f} s, "
         f"2 workers {best[2]:.2f} s, speed-up {speedup:.2f} "
-        f"(other programs busy on {pool_load.cpus:.2f} CPUs meanwhile; a pure-Python "
+        f"(other programs busy on {load.cpus:.2f} CPUs meanwhile; a pure-Python "
         f"loop scaled {parallelism:.2f}x)",
         file=sys.stderr,
     )
+    return {
+        "pool_speedup": round(speedup, 3),
+        "evals_per_s": round(len(tasks) / best[2], 2),
+        "evals_per_s_duration": args.pool_duration,
+        "sim_s_per_wall_s": round(len(tasks) * args.pool_duration / best[2], 1),
+        "foreign_cpus_pool": round(load.cpus, 2),
+        "machine_parallelism": round(parallelism, 2),
+    }
+
+
+def memory_part(args: argparse.Namespace) -> dict[str, Any]:
     mem = memory(args.memory_evals)
     print(
         f"memory   worker RSS {mem['rss_start_mb']:.1f} MB -> {mem['rss_end_mb']:.1f} MB "
         f"over {mem['evals']:.0f} evaluations",
         file=sys.stderr,
     )
-    result = {
-        "overhead_ratio": round(ratio, 3),
-        "overhead_ratio_per_robot": {k: round(r["ratio"], 3) for k, r in rows.items()},
-        "pool_speedup": round(speedup, 3),
-        "evals_per_s": round(len(tasks) / best[2], 2),
-        "evals_per_s_duration": args.pool_duration,
-        "sim_s_per_wall_s": round(len(tasks) * args.pool_duration / best[2], 1),
-        "duration": args.duration,
-        "rss_growth_mb": round(mem["rss_end_mb"] - mem["rss_start_mb"], 1),
-        "foreign_cpus_overhead": round(overhead_load.cpus, 2),
-        "foreign_cpus_pool": round(pool_load.cpus, 2),
-        "machine_parallelism": round(parallelism, 2),
-        "load_avg_before": round(load_before, 2),
-        "load_avg_after": round(os.getloadavg()[0], 2),
-        "bench_s": round(time.perf_counter() - started, 1),
-    }
+    return {"rss_growth_mb": round(mem["rss_end_mb"] - mem["rss_start_mb"], 1)}
+
+
+PARTS = {"overhead": overhead_part, "pool": pool_part, "memory": memory_part}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="simulated s per robot")
+    parser.add_argument("--repeats", type=int, default=3, help="best of N timings")
+    parser.add_argument("--pool-tasks", type=int, default=24, help="random robots per batch")
+    parser.add_argument("--pool-duration", type=float, default=10.0, help="their simulated s")
+    parser.add_argument("--memory-evals", type=int, default=2000, help="evaluations watched")
+    parser.add_argument(
+        "--parts", default="overhead,pool,memory", help="comma-separated parts to run"
+    )
+    args = parser.parse_args()
+    parts = args.parts.split(",")
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown:
+        parser.error(f"unknown parts {unknown}; choose from {sorted(PARTS)}")
+    load_before = os.getloadavg()[0]
+    started = time.perf_counter()
+    result: dict[str, Any] = {}
+    for part in parts:
+        result.update(PARTS[part](args))
+    result["load_avg_before"] = round(load_before, 2)
+    result["load_avg_after"] = round(os.getloadavg()[0], 2)
+    result["bench_s"] = round(time.perf_counter() - started, 1)
     print(json.dumps(result))
 
 
