@@ -135,9 +135,7 @@ BAD_CONFIGS = [
 
 
 @pytest.mark.parametrize(("old", "new", "key"), BAD_CONFIGS)
-def test_bad_config_exits_2_naming_the_key(
-    tmp_path: Path, old: str, new: str, key: str
-) -> None:
+def test_bad_config_exits_2_naming_the_key(tmp_path: Path, old: str, new: str, key: str) -> None:
     text = CONFIG.read_text()
     assert old in text
     bad = tmp_path / "bad.toml"
