@@ -100,9 +100,7 @@ def maximum_size_genotypes(
     return [genotype for _, _, genotype in found[:samples]]
 
 
-def calibrate(
-    config: ExperimentConfig, samples: int, seed: int, executor: Executor
-) -> Calibration:
+def calibrate(config: ExperimentConfig, samples: int, seed: int, executor: Executor) -> Calibration:
     """Simulate ``samples`` maximum-size robots without a battery limit and summarise."""
     genotypes = maximum_size_genotypes(config, samples, np.random.default_rng(seed))
     unlimited = dataclasses.replace(config.simulation, capacity=UNLIMITED)
