@@ -68,7 +68,9 @@ def regress(
     the golden file was recorded on (machine, OS, Python, numpy, PyBullet) the values must
     be identical; elsewhere within --tolerance. Drift prints a table and exits with 1.
 
+    \b
     Example: revolt regress --config tests/golden/regress.toml --golden tests/golden/regress.json
+    Example: revolt regress --config tests/golden/regress.toml --golden new.json --update
     """
     check_tolerance(tolerance)
     golden = None if update else load_golden(golden_path)
