@@ -104,7 +104,9 @@ def test_two_drivers_at_once_give_the_sqlite_results(evolved: tuple[str, Path]) 
     assert statuses == {("baseline", "finished"), ("battery", "finished")}
 
 
-def test_read_commands_work_on_postgresql(evolved: tuple[str, Path], tmp_path: Path) -> None:
+def test_read_commands_and_replay_work_on_postgresql(
+    evolved: tuple[str, Path], tmp_path: Path
+) -> None:
     pg, _ = evolved
     runner = CliRunner()
     runs = runner.invoke(cli, ["runs", "--db", pg])
@@ -117,6 +119,9 @@ def test_read_commands_work_on_postgresql(evolved: tuple[str, Path], tmp_path: P
     table = runner.invoke(cli, ["analyze", "--db", pg, "--table", "summary", "--format", "csv"])
     assert table.exit_code == 0, table.output
     assert "battery" in table.output
+    replay = runner.invoke(cli, ["replay", "--db", pg, "--best", "--experiment", "battery"])
+    assert replay.exit_code == 0, replay.output
+    assert "battery" in replay.output
 
 
 def test_resume_on_postgresql_skips_finished_runs(evolved: tuple[str, Path]) -> None:
