@@ -133,6 +133,7 @@ class RayExecutor:
         """Evaluate all tasks; ``on_result(index, measures)`` is called as each finishes."""
         if not tasks:
             return []
+        self.start()
         return _RayBatch(self, list(tasks), on_result).run()
 
 
@@ -146,7 +147,8 @@ class _RayBatch:
         on_result: Callable[[int, Measures], None] | None,
     ) -> None:
         self.executor = executor
-        self.ray = executor._ray if executor._ray is not None else _import_ray()
+        self.ray = executor._ray
+        self.slots = executor.slots()
         self.tasks = tasks
         self.on_result = on_result
         self.pending = deque(range(len(tasks)))
@@ -156,10 +158,8 @@ class _RayBatch:
         self.done = 0
 
     def run(self) -> list[Measures]:
-        slots = self.executor.slots()
-        self.ray = self.executor._ray
         while self.done < len(self.tasks):
-            while self.pending and len(self.running) < slots:
+            while self.pending and len(self.running) < self.slots:
                 self._submit(self.pending.popleft())
             ready, _ = self.ray.wait(list(self.running), num_returns=1, timeout=self._wait())
             for ref in ready:
