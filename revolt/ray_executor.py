@@ -112,7 +112,10 @@ class RayExecutor:
             raise RevoltError(f"cannot start Ray on {where} ({first})") from None
 
     def close(self) -> None:
-        """Stop the local cluster this executor started (a joined cluster keeps running)."""
+        """Stop the local cluster this executor started, or leave the one it joined.
+
+        A joined cluster keeps running; Ray that was initialised by the caller is untouched.
+        """
         if self._owns_ray and self._ray is not None:
             self._ray.shutdown()
         self._ray = None
