@@ -84,7 +84,7 @@ def run_episode(
 
 
 class _Episode:
-    """The state of one run; :meth:`run` is the hot loop."""
+    """The state of one run; :meth:`_loop` is the hot path."""
 
     def __init__(
         self, client: int, body: int, joints: list[int], targets: Targets, settings: SimSettings
@@ -94,6 +94,8 @@ class _Episode:
         self.joints = joints
         self.targets = targets
         self.settings = settings
+        # The servo model honours each hinge's own limits from its URDF <limit>: effort
+        # (0.17658 N m) and velocity (5.236 rad/s); PyBullet enforces the angle range.
         limits = [pb.getJointInfo(body, j, physicsClientId=client)[10:12] for j in joints]
         self.efforts = [float(effort) for effort, _ in limits]
         self.velocities = [float(velocity) for _, velocity in limits]

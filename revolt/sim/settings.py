@@ -19,6 +19,14 @@ class SimSettings:
     positive work). Control and sampling happen on whole physics steps: a rate is rounded
     to the nearest number of steps per period (8 Hz at 5 ms is exactly 25 steps).
 
+    ``power`` is ``"positive"`` (the paper: only positive mechanical work drains the
+    battery) or ``"absolute"`` (the original code: braking costs too). The servos hold
+    each hinge's own URDF limits (0.17658 N m, 5.236 rad/s) under position control.
+    ``solver_iterations`` is PyBullet's ``numSolverIterations`` (its default, 50; 10 runs
+    30-40% faster but changes the physics). ``friction`` is the lateral friction of the
+    ground and of every robot link. The robot starts at the origin, unrotated, with its
+    lowest point ``drop_height`` (m) above the ground; settling counts toward speed.
+
     The last two fields are the physical bounds that catch simulator exploits, checked at
     every control step: a core higher than ``max_core_height`` (m) or moving faster than
     ``max_core_speed`` (m/s) cannot come from 0.18 N m hobby servos, so such a run is
