@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import os
 import resource
 import sys
@@ -189,30 +188,6 @@ def _own_s() -> float:
     return me.ru_utime + me.ru_stime + children.ru_utime + children.ru_stime
 
 
-def _burn(n: int) -> float:
-    started = time.perf_counter()
-    total = 0
-    for i in range(n):
-        total += i * i
-    return time.perf_counter() - started
-
-
-def machine_parallelism(n: int = 5_000_000) -> float:
-    """Speed-up of a pure-Python loop on 2 processes over 1: what the machine allows now.
-
-    On 2 idle cores it is close to 2; when other programs hold a core it drops, and so
-    must the pool's speed-up.
-    """
-    alone = _burn(n)
-    context = mp.get_context("spawn")
-    with context.Pool(2) as pool:
-        pool.map(_burn, [1000, 1000])  # both processes up before timing
-        started = time.perf_counter()
-        pool.map(_burn, [n, n], chunksize=1)
-        pair = time.perf_counter() - started
-    return 2.0 * alone / pair
-
-
 def _rss_mb(pid: int) -> float:
     with open(f"/proc/{pid}/status", encoding="ascii") as status:
         for line in status:
@@ -260,14 +235,12 @@ def overhead_part(args: argparse.Namespace) -> dict[str, Any]:
 def pool_part(args: argparse.Namespace) -> dict[str, Any]:
     tasks = random_tasks(args.pool_tasks, SimSettings(duration=args.pool_duration))
     with ForeignLoad() as load:
-        parallelism = machine_parallelism()
         best = pool_times(tasks, max(1, args.repeats - 1))
     speedup = best[1] / best[2]
     print(
         f"pool     {len(tasks)} robots x {args.pool_duration:g} s: 1 worker {best[1]:.2f} s, "
         f"2 workers {best[2]:.2f} s, speed-up {speedup:.2f} "
-        f"(other programs busy on {load.cpus:.2f} CPUs meanwhile; a pure-Python "
-        f"loop scaled {parallelism:.2f}x)",
+        f"(other programs busy on {load.cpus:.2f} CPUs meanwhile)",
         file=sys.stderr,
     )
     return {
@@ -276,7 +249,6 @@ def pool_part(args: argparse.Namespace) -> dict[str, Any]:
         "evals_per_s_duration": args.pool_duration,
         "sim_s_per_wall_s": round(len(tasks) * args.pool_duration / best[2], 1),
         "foreign_cpus_pool": round(load.cpus, 2),
-        "machine_parallelism": round(parallelism, 2),
     }
 
 
