@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections.abc import Sequence
 
@@ -87,6 +88,18 @@ def test_energy_matches_an_independent_recomputation(power: str) -> None:
     assert m.energy == pytest.approx(expected, rel=1e-9)
     assert m.remaining_charge == pytest.approx(settings.capacity - expected, rel=1e-9)
     assert sum(step[3] for step in log.steps) == pytest.approx(expected, rel=1e-9)
+
+
+def test_control_hooks_run_at_the_control_rate_with_a_falling_charge() -> None:
+    log = Log()
+    m = simulate(mover(), SHORT, log)
+    # 2 s at 8 Hz: control steps at 0, 0.125, ..., 1.875 s.
+    assert [c[0] for c in log.controls] == pytest.approx([k * 0.125 for k in range(16)])
+    charges = [c[4] for c in log.controls]
+    assert charges[0] == SHORT.capacity
+    assert all(a >= b for a, b in itertools.pairwise(charges))
+    assert charges[-1] > m.remaining_charge
+    assert all(len(c[2]) == 10 for c in log.controls)  # one angle per joint
 
 
 def test_recorder_does_not_change_the_result() -> None:
