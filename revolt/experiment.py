@@ -235,7 +235,10 @@ def _evaluate_map(
     executor: Executor, config: ExperimentConfig, meter: _Meter
 ) -> Callable[[list[Genotype]], list[Measures]]:
     def evaluate_map(genotypes: list[Genotype]) -> list[Measures]:
-        tasks = [EvalTask(to_json(g), config.simulation, config.body) for g in genotypes]
+        tasks = [
+            EvalTask(to_json(g), config.simulation, config.body, config.genotype.iterations)
+            for g in genotypes
+        ]
         results = executor.map(tasks)
         meter.counted(len(tasks))
         return results

@@ -85,8 +85,8 @@ def rebuild(record: RobotRecord) -> Robot:
 
     This must stay the same call as in :func:`revolt.sim.evaluate`, or replays drift.
     """
-    _, limits = replay_settings(record)
-    return develop(from_json(record.row.genotype_json), limits)
+    config = ExperimentConfig.from_dict(record.config)
+    return develop(from_json(record.row.genotype_json), config.body, config.genotype.iterations)
 
 
 def same_value(a: Any, b: Any) -> bool:

@@ -51,9 +51,15 @@ class Recorder(Protocol):
         end-of-step joint velocities (rad/s) and the step's energy (J)."""
 
 
-def evaluate(genotype_json: str, settings: SimSettings, limits: BodyLimits) -> Measures:
-    """Develop a genotype (its JSON form) within ``limits`` and simulate it."""
-    return simulate(develop(from_json(genotype_json), limits), settings)
+def evaluate(
+    genotype_json: str, settings: SimSettings, limits: BodyLimits, iterations: int = 3
+) -> Measures:
+    """Develop a genotype (its JSON form) within ``limits`` and simulate it.
+
+    ``iterations`` is the L-system's rewriting depth; it must be the experiment's
+    ``GenotypeSettings.iterations`` so that evaluation and replay build the same body.
+    """
+    return simulate(develop(from_json(genotype_json), limits, iterations), settings)
 
 
 def simulate(robot: Robot, settings: SimSettings, recorder: Recorder | None = None) -> Measures:

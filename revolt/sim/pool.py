@@ -44,6 +44,7 @@ class EvalTask:
     genotype_json: str
     settings: SimSettings
     limits: BodyLimits
+    iterations: int = 3  # L-system rewriting iterations (GenotypeSettings.iterations)
 
 
 EvaluateFn = Callable[[EvalTask], Measures]
@@ -51,7 +52,7 @@ EvaluateFn = Callable[[EvalTask], Measures]
 
 def evaluate_task(task: EvalTask) -> Measures:
     """The default work of a worker: :func:`revolt.sim.evaluate` on one task."""
-    return evaluate(task.genotype_json, task.settings, task.limits)
+    return evaluate(task.genotype_json, task.settings, task.limits, task.iterations)
 
 
 def _run_safely(evaluate_fn: EvaluateFn, task: EvalTask) -> Measures:
