@@ -104,7 +104,9 @@ def calibrate(config: ExperimentConfig, samples: int, seed: int, executor: Execu
     """Simulate ``samples`` maximum-size robots without a battery limit and summarise."""
     genotypes = maximum_size_genotypes(config, samples, np.random.default_rng(seed))
     unlimited = dataclasses.replace(config.simulation, capacity=UNLIMITED)
-    tasks = [EvalTask(to_json(g), unlimited, config.body, config.genotype.iterations) for g in genotypes]
+    tasks = [
+        EvalTask(to_json(g), unlimited, config.body, config.genotype.iterations) for g in genotypes
+    ]
     measures = executor.map(tasks)
     valid = [m for m in measures if m.valid]
     if not valid:

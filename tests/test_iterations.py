@@ -39,4 +39,3 @@ def test_two_iterations_are_used_by_evolve_and_replay(tmp_path: Path) -> None:
             differs += two != three
         assert differs > 0, "no robot shows the difference; the test would prove nothing"
         assert replay(store.robot(rows["robot_id"][0])).matched
-
