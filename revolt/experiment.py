@@ -9,6 +9,7 @@ robots and measures an uninterrupted run gives.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -132,9 +133,9 @@ def _run_repetition(
     if start is not None:
         report(Progress(config.name, repetition, start.generation, generations, "resumed"))
     store.set_run_status(run_id, "running")
+    meter = _Meter(config, repetition, report)
     with _status_on_exit(store, run_id):
         if start is None or start.generation < generations:
-            meter = _Meter(config, repetition, report)
             evolve(
                 config.evolution,
                 LSystemVariation(config.genotype),
@@ -144,7 +145,8 @@ def _run_repetition(
                 start=start,
                 new_id=lambda g, i: robot_id(config.name, repetition, g, i),
             )
-    report(Progress(config.name, repetition, generations, generations, "finished"))
+    final = meter.last or Progress(config.name, repetition, generations, generations, "")
+    report(dataclasses.replace(final, status="finished", eta_s=0.0))
 
 
 @contextmanager
@@ -199,6 +201,7 @@ class _Meter:
         self.started = time.perf_counter()
         self.generation_started = self.started
         self.generations_done = 0
+        self.last: Progress | None = None
 
     def counted(self, n: int) -> None:
         self.evaluations += n
@@ -215,20 +218,19 @@ class _Meter:
         remaining = total - result.generation
         per_generation = elapsed / self.generations_done
         best = result.stats.get("speed_max")
-        self.report(
-            Progress(
-                experiment=self.config.name,
-                repetition=self.repetition,
-                generation=result.generation,
-                generations=total,
-                status="running",
-                evaluations=self.evaluations,
-                evals_per_s=self.evaluations / elapsed if elapsed > 0 else 0.0,
-                best_speed=best,
-                hypervolume=result.hypervolume,
-                eta_s=remaining * per_generation,
-            )
+        self.last = Progress(
+            experiment=self.config.name,
+            repetition=self.repetition,
+            generation=result.generation,
+            generations=total,
+            status="running",
+            evaluations=self.evaluations,
+            evals_per_s=self.evaluations / elapsed if elapsed > 0 else 0.0,
+            best_speed=best,
+            hypervolume=result.hypervolume,
+            eta_s=remaining * per_generation,
         )
+        self.report(self.last)
 
 
 def _evaluate_map(

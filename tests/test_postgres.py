@@ -61,9 +61,7 @@ def evolve_command(db: str, experiment: str) -> list[str]:
 @pytest.fixture(scope="module")
 def evolved(pg_url: str, tmp_path_factory: pytest.TempPathFactory) -> tuple[str, Path]:
     """The tiny profile written by two drivers at once into PostgreSQL, and into SQLite."""
-    # The schema is created first: two first connections to an empty PostgreSQL database
-    # would both try to create the tables (see docs/CLUSTER.md).
-    open_store(pg_url).close()
+    # Both drivers start on an empty database: the store must serialise creating its tables.
     drivers = [
         subprocess.Popen(
             evolve_command(pg_url, name),

@@ -89,4 +89,5 @@ def evolve(
                 err=True,
             )
             sys.exit(130)
-    click.echo(f"Done: {', '.join(c.name for c in configs)} stored in {db}")
+        label = store.label
+    click.echo(f"Done: {', '.join(c.name for c in configs)} stored in {label}")

@@ -145,6 +145,10 @@ def _inspect(engine: Engine, label: str) -> str:
 def _initialise(engine: Engine, label: str) -> None:
     try:
         with engine.begin() as connection:
+            if connection.dialect.name == "postgresql":
+                # Two drivers opening an empty database at once would both create the
+                # tables; a transaction-scoped lock makes the second wait and find them.
+                connection.exec_driver_sql("SELECT pg_advisory_xact_lock(7266)")
             Base.metadata.create_all(connection)
             present = {str(k) for k in connection.execute(select(MetaModel.key)).scalars()}
             rows = {"application": APPLICATION, "schema_version": str(SCHEMA_VERSION)}
