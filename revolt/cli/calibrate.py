@@ -10,24 +10,17 @@ from rich.console import Console
 from rich.table import Table
 
 from revolt.calibration import PAPER_RATIO, calibrate
+from revolt.cli.options import config_options, workers_option
 from revolt.config import load_config
 from revolt.executor import open_executor
 
 
 @click.command()
-@click.option(
-    "--config",
-    "config_path",
-    type=click.Path(path_type=Path),
-    default="experiments.toml",
-    show_default=True,
-    help="Experiments file (TOML).",
-)
-@click.option("--profile", default="paper", show_default=True, help="Profile of the config.")
+@config_options
 @click.option("--experiment", default=None, help="Experiment whose settings to use.")
 @click.option("--samples", type=int, default=20, show_default=True, help="Robots to simulate.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the robots.")
-@click.option("--workers", type=int, default=None, help="Worker processes (default: config).")
+@workers_option
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def calibrate_command(
     config_path: Path,

@@ -9,7 +9,7 @@ from typing import Any
 import click
 from rich.console import Console
 
-from revolt.cli.options import db_option
+from revolt.cli.options import config_options, db_option, workers_option
 from revolt.cli.progress import ProgressDisplay
 from revolt.config import load_config
 from revolt.executor import open_executor
@@ -18,15 +18,7 @@ from revolt.store import open_store
 
 
 @click.command()
-@click.option(
-    "--config",
-    "config_path",
-    type=click.Path(path_type=Path),
-    default="experiments.toml",
-    show_default=True,
-    help="Experiments file (TOML).",
-)
-@click.option("--profile", default="paper", show_default=True, help="Profile of the config.")
+@config_options
 @click.option(
     "--experiment",
     "experiments",
@@ -34,7 +26,7 @@ from revolt.store import open_store
     help="Run only this experiment (repeatable). Default: all of them.",
 )
 @db_option
-@click.option("--workers", type=int, default=None, help="Worker processes (default: config).")
+@workers_option
 @click.option("--seed", type=int, default=None, help="Experiment seed (default: config).")
 @click.option(
     "--executor",

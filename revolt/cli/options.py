@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar
 
 import click
@@ -21,4 +22,26 @@ def db_option(func: F) -> F:
         show_default=True,
         envvar="REVOLT_DB",
         help="SQLAlchemy URL or SQLite file path.",
+    )(func)
+
+
+def config_options(func: F) -> F:
+    """``--config FILE`` and ``--profile NAME``: which experiments file, at which scale."""
+    func = click.option(
+        "--profile", default="paper", show_default=True, help="Profile of the config."
+    )(func)
+    return click.option(
+        "--config",
+        "config_path",
+        type=click.Path(path_type=Path),
+        default="experiments.toml",
+        show_default=True,
+        help="Experiments file (TOML).",
+    )(func)
+
+
+def workers_option(func: F) -> F:
+    """``--workers N``: evaluation processes, overriding the config's executor."""
+    return click.option(
+        "--workers", type=int, default=None, help="Worker processes (default: config)."
     )(func)

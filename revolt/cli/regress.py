@@ -10,6 +10,7 @@ import click
 from rich.console import Console
 from rich.table import Table
 
+from revolt.cli.options import workers_option
 from revolt.config import DEFAULT_PROFILE
 from revolt.regress import (
     DEFAULT_TOLERANCE,
@@ -52,7 +53,7 @@ _HEADERS = ("experiment", "rep", "gen", "measure", "golden", "current", "rel. di
     help="Relative tolerance when the platform differs from the golden file's.",
 )
 @click.option("--profile", default=DEFAULT_PROFILE, show_default=True, help="Config profile.")
-@click.option("--workers", type=int, default=None, help="Worker processes (default: config).")
+@workers_option
 def regress(
     config_path: Path,
     golden_path: Path,
