@@ -79,6 +79,14 @@ def test_seed_must_be_an_integer() -> None:
     assert "seed" in result.output.lower()
 
 
+def test_negative_seed_is_a_usage_error() -> None:
+    # numpy refuses negative seeds; the option says so before a traceback could.
+    result = CliRunner().invoke(cli, ["sample", "--seed", "-1"])
+    assert result.exit_code == 2
+    assert "--seed" in result.output and ">=0" in result.output.replace(" ", "")
+    assert "Traceback" not in result.output
+
+
 def test_help_has_an_example() -> None:
     result = CliRunner().invoke(cli, ["sample", "--help"])
     assert result.exit_code == 0

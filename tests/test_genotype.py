@@ -218,11 +218,24 @@ def core_rule(core: str) -> str:
         (core_rule('[["C"], ["AJ1", 1, NaN, 2]]'), "non-finite"),
         (core_rule('[["C"], [3]]'), "malformed symbol"),
         (core_rule('"C"'), "must be a list"),
+        (core_rule('[["C"], ["AJ1", 1, 2, ' + "9" * 400 + "]]"), "out of range"),
+        ('{"format": true, "rules": {}}', "format 1"),
+        ("[1]", "format 1"),
     ],
 )
 def test_bad_json_is_a_usage_error(text: str, message: str) -> None:
     with pytest.raises(UsageError, match=message):
         from_json(text)
+
+
+@pytest.mark.parametrize("rule", ["C AJ1(1,,2,3)", "C AJ1(1, 2, 3,)", "C B(x)", "C addf ?"])
+def test_bad_rule_text_is_a_usage_error(rule: str) -> None:
+    with pytest.raises(UsageError, match="genotype: "):
+        from_text({"C": rule})
+
+
+def test_rule_text_without_parameters() -> None:
+    assert from_text({"C": "C() addf()"}).rules["C"] == (Symbol("C"), Symbol("addf"))
 
 
 def test_json_is_plain_and_stable() -> None:

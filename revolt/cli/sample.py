@@ -28,7 +28,12 @@ def describe(robot: Robot) -> dict[str, Any]:
 
 
 @click.command()
-@click.option("--seed", type=int, required=True, help="Seed of the random genotype.")
+@click.option(
+    "--seed",
+    type=click.IntRange(min=0),
+    required=True,
+    help="Seed of the random genotype (an integer >= 0).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
 @click.option(
     "--urdf",

@@ -35,9 +35,11 @@ def from_json(text: str) -> Genotype:
     """Read a genotype written by :func:`to_json`; raises UsageError naming the problem."""
     try:
         data = json.loads(text)
-    except (json.JSONDecodeError, TypeError) as exc:
+    except (ValueError, TypeError) as exc:  # JSONDecodeError and bad bytes are ValueErrors
         raise UsageError(f"genotype: not valid JSON ({exc})") from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
+    # `true == 1` in Python, so the format's type is checked too.
+    version = data.get("format") if isinstance(data, dict) else None
+    if type(version) is not int or version != FORMAT:
         raise UsageError(f"genotype: expected an object with format {FORMAT}")
     rules = data.get("rules")
     if not isinstance(rules, dict):
@@ -58,7 +60,10 @@ def _read_symbol(rule_name: str, item: Any) -> Symbol:
     # bool is an int subclass; a `true` parameter is corrupt data, not 1.0.
     if not all(isinstance(p, int | float) and not isinstance(p, bool) for p in params):
         raise UsageError(f"genotype: symbol {item[0]} has a non-numeric parameter")
-    values = tuple(float(p) for p in params)
+    try:
+        values = tuple(float(p) for p in params)
+    except OverflowError:  # an integer literal too long for a float
+        raise UsageError(f"genotype: symbol {item[0]} has a parameter out of range") from None
     if not all(math.isfinite(v) for v in values):
         raise UsageError(f"genotype: symbol {item[0]} has a non-finite parameter")
     return Symbol(item[0], values)
@@ -69,8 +74,10 @@ def parse_rule(text: str) -> tuple[Symbol, ...]:
     symbols = []
     for token in re.findall(r"[A-Za-z0-9]+(?:\([^)]*\))?", text):
         name, _, rest = token.partition("(")
+        inside = rest.removesuffix(")")
         try:
-            params = tuple(float(v) for v in rest.rstrip(")").split(",") if v.strip())
+            # "AJ1()" has no parameters; an empty item as in "AJ1(1,,2)" is a typo.
+            params = tuple(float(v) for v in inside.split(",")) if inside.strip() else ()
         except ValueError:
             raise UsageError(f"genotype: bad parameters in {token!r}") from None
         symbols.append(Symbol(name, params))
