@@ -13,7 +13,14 @@ import pytest
 from revolt.body import BodyLimits, Robot, descriptors, develop, to_urdf
 from revolt.brain import Brain, Oscillator
 from revolt.errors import RevoltError
-from revolt.genotype import Genotype, GenotypeSettings, Symbol, random_genotype, to_json
+from revolt.genotype import (
+    Genotype,
+    GenotypeSettings,
+    Symbol,
+    from_text,
+    random_genotype,
+    to_json,
+)
 from revolt.sim import Measures, SimSettings, evaluate, run_episode, simulate
 from revolt.sim.measures import Pose
 
@@ -111,6 +118,21 @@ def test_servos_respect_the_hinge_torque() -> None:
     simulate(mover(), SHORT, log)
     peak = max(abs(tau) for _, torques, _, _ in log.steps for tau in torques)
     assert peak == pytest.approx(0.17658, rel=1e-6)  # saturates at, never above, the effort
+
+
+def test_servos_respect_the_hinge_velocity() -> None:
+    # A square-wave hinge swinging a brick: its 0.18 N m would spin that brick far past
+    # 50 rpm, so the peak speed shows the servo holds the URDF's velocity limit.
+    robot = develop(from_text({"C": "C addf AJ1(2, 1, 10) addf B"}), LIMITS, iterations=1)
+    settings = SimSettings(duration=4.0)
+    peaks = {}
+    for limit in ("5.236", "50"):
+        log = Log()
+        urdf = to_urdf(robot).replace('velocity="5.236"', f'velocity="{limit}"')
+        run_episode(urdf, robot.brain.targets, settings, log)
+        peaks[limit] = max(abs(v) for _, _, velocities, _ in log.steps for v in velocities)
+    assert peaks["5.236"] == pytest.approx(5.236, rel=2e-3)
+    assert peaks["50"] > 2 * 5.236  # the limit, not the torque, is what held it
 
 
 def test_absolute_power_uses_at_least_as_much_as_positive() -> None:
