@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from pathlib import Path
@@ -140,7 +141,14 @@ def test_a_malformed_genotype_fails_cleanly_in_process() -> None:
 
 @pytest.mark.parametrize(
     ("workers", "timeout", "key"),
-    [(-1, None, "workers"), (2, 0.0, "timeout"), (1.5, None, "workers")],
+    [
+        (-1, None, "workers"),
+        (2, 0.0, "timeout"),
+        (1.5, None, "workers"),
+        (1, "5", "timeout"),
+        (1, True, "timeout"),
+        (1, math.nan, "timeout"),
+    ],
 )
 def test_bad_pool_settings_name_the_field(workers: int, timeout: float | None, key: str) -> None:
     with pytest.raises(ConfigError) as info:

@@ -137,7 +137,7 @@ class EvaluationPool:
     ) -> None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
             raise ConfigError("workers", f"must be an integer >= 0 (got {workers!r})")
-        if timeout is not None and not timeout > 0:
+        if timeout is not None and not _positive_number(timeout):
             raise ConfigError("timeout", f"must be a positive number of seconds (got {timeout!r})")
         self.workers = workers
         self.timeout = timeout
@@ -192,6 +192,11 @@ class EvaluationPool:
             return results
         self._start()
         return _Batch(self, list(tasks), on_result).run()
+
+
+def _positive_number(value: object) -> bool:
+    """True for an int or float above 0 (NaN is not; a bool is a mistake, not 1 s)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and value > 0
 
 
 class _Batch:
