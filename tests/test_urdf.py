@@ -164,6 +164,18 @@ def test_urdf_is_a_pure_function_and_well_formed() -> None:
     assert red > 0.8 and green > 0.6 and blue < 0.2  # yellow
 
 
+def test_robot_name_is_escaped(client: int) -> None:
+    robot = develop(from_text({"C": "C addf AJ1(2,2,2)"}), iterations=1)
+    name = 'run "a&b" <1>'
+    text = to_urdf(robot, name=name)
+    assert ET.fromstring(text).get("name") == name
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "named.urdf"
+        path.write_text(text)
+        body_id = pb.loadURDF(str(path), physicsClientId=client)
+    assert len(revolute(body_id, client)) == 1
+
+
 def test_bodies_without_joints_load(client: int) -> None:
     for rule in ("C", "C addf B addl B"):
         robot = develop(from_text({"C": rule}), iterations=1)

@@ -21,6 +21,7 @@ simulator loads robots without self-collision, so such overlaps exert no forces.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from xml.sax.saxutils import quoteattr
 
 from revolt.body.develop import Body, Module, Robot
 from revolt.body.modules import (
@@ -70,7 +71,8 @@ def to_urdf(robot: Robot, name: str = "robot") -> str:
 
     Revolute joints are named ``joint0..jointN-1`` in joint order.
     """
-    lines = ['<?xml version="1.0"?>', f'<robot name="{name}">']
+    # The name may come from an experiment's name (replays): escape it for the attribute.
+    lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(name)}>"]
     core = _Box("core", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), CORE_SIZE, CORE_MASS, COLOURS[CORE])
     lines += _link(core)
     # The link (and its frame position) that each module's children hang from.
