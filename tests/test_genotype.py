@@ -253,9 +253,18 @@ def test_json_is_plain_and_stable() -> None:
         ({"max_rule_length": 5}, "max_rule_length"),
         ({"min_groups": 0}, "min_groups"),
         ({"min_groups": 3, "max_groups": 2}, "max_groups"),
+        ({"max_rule_length": 2**25}, "max_rule_length"),
+        ({"iterations": 5}, "iterations"),  # 64 ** 5 symbols would take minutes to develop
     ],
 )
 def test_settings_out_of_range_name_the_field(kwargs: dict[str, int], field: str) -> None:
     with pytest.raises(ConfigError) as error:
         GenotypeSettings(**kwargs)
     assert error.value.key == field
+
+
+def test_iterations_are_bounded_by_the_rule_length() -> None:
+    assert GenotypeSettings(iterations=4).iterations == 4  # 64 ** 4 = 2 ** 24 symbols
+    assert GenotypeSettings(iterations=6, max_rule_length=16).iterations == 6
+    with pytest.raises(ConfigError, match=r"with max_rule_length 64 at most 4 \(got 5\)"):
+        GenotypeSettings(iterations=5)

@@ -8,6 +8,8 @@ from revolt.errors import ConfigError
 
 #: Symbols in one initialisation group: brain change, mount, module, move.
 GROUP_LENGTH = 4
+#: Most symbols a developed sentence may reach in the worst case (about 15 s to develop).
+MAX_SENTENCE = 2**24
 
 
 @dataclass(frozen=True)
@@ -16,7 +18,8 @@ class GenotypeSettings:
 
     ``iterations`` is the number of rewriting steps (3 in the paper). A random genotype gets
     s ~ U{min_groups..max_groups} groups per rule, drawn once per genotype.
-    ``max_rule_length`` caps every rule, so mutation cannot grow genomes without bound.
+    ``max_rule_length`` caps every rule, so mutation cannot grow genomes without bound;
+    together with ``iterations`` it bounds the developed sentence (``MAX_SENTENCE``).
     """
 
     iterations: int = 3
@@ -29,7 +32,28 @@ class GenotypeSettings:
         _check_int("min_groups", self.min_groups, 1, 100)
         _check_int("max_groups", self.max_groups, self.min_groups, 100)
         # The core rule needs room for C plus the largest initial set of groups.
-        _check_int("max_rule_length", self.max_rule_length, 1 + GROUP_LENGTH * self.max_groups)
+        _check_int(
+            "max_rule_length",
+            self.max_rule_length,
+            1 + GROUP_LENGTH * self.max_groups,
+            MAX_SENTENCE,
+        )
+        # Every rule symbol can be a module symbol, so a developed sentence can reach
+        # max_rule_length ** iterations symbols; past this budget development takes minutes.
+        if self.max_rule_length**self.iterations > MAX_SENTENCE:
+            raise ConfigError(
+                "iterations",
+                f"with max_rule_length {self.max_rule_length} at most "
+                f"{_most_iterations(self.max_rule_length)} (got {self.iterations})",
+            )
+
+
+def _most_iterations(rule_length: int) -> int:
+    """The most rewriting iterations whose worst-case sentence fits the budget."""
+    iterations = 1
+    while rule_length ** (iterations + 1) <= MAX_SENTENCE:
+        iterations += 1
+    return iterations
 
 
 def _check_int(key: str, value: object, low: int, high: int | None = None) -> None:
