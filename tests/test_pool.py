@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import time
 from pathlib import Path
 
@@ -120,6 +121,35 @@ def test_a_hanging_evaluation_times_out_and_the_batch_completes(
     assert results[1:] == [expected[1], expected[2]]
     assert not results[0].valid
     assert results[0].failure == "timed out after 1 s, retried 1x"
+
+
+def wait_until_dead(pid: int) -> None:
+    """Until the process is a zombie: it has exited and its pipe is closed, not reaped."""
+    for _ in range(1000):
+        with open(f"/proc/{pid}/status", encoding="ascii") as status:
+            state = next(line for line in status if line.startswith("State:")).split()[1]
+        if state == "Z":
+            return
+        time.sleep(0.01)
+    raise AssertionError(f"process {pid} did not die")
+
+
+def test_a_worker_that_dies_while_idle_is_replaced_without_losing_a_task(
+    expected: dict[int, Measures],
+) -> None:
+    with EvaluationPool(workers=1) as pool:
+
+        def kill_the_worker(index: int, _: Measures) -> None:
+            # Right after the first result, before the next task is sent to it.
+            if index == 0:
+                (pid,) = pool.worker_pids()
+                os.kill(pid, signal.SIGKILL)
+                wait_until_dead(pid)
+
+        results = pool.map([task(1), task(2), task(3)], on_result=kill_the_worker)
+        assert len(pool.worker_pids()) == 1
+    # The task sent to the dead worker never ran: it is evaluated, not marked failed.
+    assert results == [expected[1], expected[2], expected[3]]
 
 
 def test_an_exception_becomes_a_failed_result_without_killing_the_worker(

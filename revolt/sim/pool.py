@@ -227,10 +227,16 @@ class _Batch:
         return [m for m in self.results if m is not None]
 
     def _dispatch(self) -> None:
-        for worker in self.pool._pool:
+        for worker in list(self.pool._pool):
             if worker.ready and worker.task is None and self.pending:
                 index = self.pending.popleft()
-                worker.send(index, self.tasks[index])
+                try:
+                    worker.send(index, self.tasks[index])
+                except OSError:  # BrokenPipeError, ConnectionResetError
+                    # It died while idle: the task never ran, so it goes back to the queue
+                    # without using up its retry, and a fresh worker takes the place.
+                    self.pending.appendleft(index)
+                    self._replace(worker)
 
     def _wait(self) -> float | None:
         """Seconds until the earliest running evaluation times out."""
@@ -270,18 +276,23 @@ class _Batch:
     def _lost(self, worker: _Worker, reason: str) -> None:
         """Replace the worker; retry its task once, then record it as failed."""
         index = worker.task
-        worker.kill()
         if index is None:
+            worker.kill()
             # It died before taking any task: a broken installation, not a robot.
             raise RevoltError(f"an evaluation worker could not start: {reason}")
-        pool = self.pool
-        pool._pool[pool._pool.index(worker)] = _Worker(pool._context, pool.evaluate_fn)
+        self._replace(worker)
         self.attempts[index] += 1
         if self.attempts[index] <= RETRIES:
             self.pending.appendleft(index)
             return
         capacity = self.tasks[index].settings.capacity
         self._finish(index, failed(f"{reason}, retried {RETRIES}x", capacity))
+
+    def _replace(self, worker: _Worker) -> None:
+        """Kill ``worker`` and start a fresh one in its place."""
+        worker.kill()
+        pool = self.pool
+        pool._pool[pool._pool.index(worker)] = _Worker(pool._context, pool.evaluate_fn)
 
     def _finish(self, index: int, measures: Measures) -> None:
         self.results[index] = measures
