@@ -141,6 +141,35 @@ def test_balance_figure_uses_medians_and_battery_max_median_speed(data: Analysis
     assert row["speed_median"] == pytest.approx(np.median(chosen["speed"]))
 
 
+def test_balance_figure_spans_the_quartiles_of_balance(data: AnalysisData) -> None:
+    plotted = make_figure("balance", data).data
+    pop = data.population
+    assert len(plotted) == 2 * pop["generation"].nunique()
+    for row in plotted.itertuples():
+        chosen = pop[(pop["experiment"] == row.experiment) & (pop["generation"] == row.generation)]
+        balance = chosen["balance"].to_numpy(dtype=float)
+        q1, median, q3 = np.nanpercentile(balance, [25, 50, 75])
+        assert (row.balance_q1, row.balance_median, row.balance_q3) == pytest.approx(
+            (q1, median, q3), rel=1e-12
+        )
+        assert row.balance_q1 <= row.balance_median <= row.balance_q3
+
+
+def test_size_speed_offsets_rows_in_the_image_not_in_the_data(data: AnalysisData) -> None:
+    result = make_figure("size-speed", data)
+    final = _final(data)
+    assert sorted(result.data["joints"]) == sorted(final["joints"])
+    ax = result.figure.axes[0]
+    drawn = {
+        str(c.get_label()): c.get_offsets()[:, 1]
+        - result.data.loc[result.data["experiment"] == c.get_label(), "joints"].to_numpy()
+        for c in ax.collections
+    }
+    # Each experiment sits on its own side of the integer row, by a fixed amount.
+    assert len(drawn["baseline"]) > 0 and np.allclose(drawn["baseline"], -0.15)
+    assert len(drawn["battery"]) > 0 and np.allclose(drawn["battery"], 0.15)
+
+
 def test_battery_experiment_is_the_nsga2_one_unless_named(data: AnalysisData) -> None:
     assert battery_experiment(data) == "battery"
     assert battery_experiment(data, "baseline") == "baseline"

@@ -16,6 +16,7 @@ from typing import Any
 
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from revolt.analysis.data import (
     AnalysisData,
@@ -69,8 +70,15 @@ def _quartile_plot(
     colours = _colours(names)
     for exp in names:
         rows = summary[summary["experiment"] == exp]
-        ax.plot(rows[x], rows["median"], color=colours[exp], label=f"{exp} (median)")
-        ax.fill_between(rows[x], rows["q1"], rows["q3"], color=colours[exp], alpha=0.25)
+        ax.plot(rows[x], rows["median"], color=colours[exp], label=f"{exp}: median")
+        ax.fill_between(
+            rows[x],
+            rows["q1"],
+            rows["q3"],
+            color=colours[exp],
+            alpha=0.25,
+            label=f"{exp}: 1st-3rd quartile",
+        )
     ax.set_xlabel(x.capitalize())
     ax.set_ylabel(ylabel)
     ax.set_title(title)
@@ -101,17 +109,15 @@ def battery_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
 
 
 def balance_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
-    """Per-generation median balance against median speed, one line per experiment.
+    """Per-generation median balance (bars: 1st-3rd quartile) against median speed.
 
+    One line per experiment; the bars span each generation's 1st to 3rd quartile of
+    balance, as in the paper.
     The dashed vertical line marks the battery experiment's highest median speed: up to
     there, both experiments have generations of comparable speed.
     """
     require_experiments(data, "figure balance", minimum=2)
-    by = ["experiment", "generation"]
-    medians = data.population.groupby(by, sort=True)[["speed", "balance"]].median()
-    frame = medians.reset_index().rename(
-        columns={"speed": "speed_median", "balance": "balance_median"}
-    )
+    frame = _balance_frame(data)
     reference = battery_experiment(data, options.battery)
     notes: tuple[str, ...] = ()
     line = math.nan
@@ -126,17 +132,42 @@ def balance_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
     colours = _colours(names)
     for exp in names:
         rows = frame[frame["experiment"] == exp]
-        ax.plot(
-            rows["speed_median"], rows["balance_median"], "o-", ms=3, color=colours[exp], label=exp
+        spread = [
+            rows["balance_median"] - rows["balance_q1"],
+            rows["balance_q3"] - rows["balance_median"],
+        ]
+        ax.errorbar(
+            rows["speed_median"],
+            rows["balance_median"],
+            yerr=spread,
+            fmt="o-",
+            ms=3,
+            lw=1.5,
+            elinewidth=0.8,
+            capsize=2,
+            color=colours[exp],
+            label=f"{exp}: median, 1st-3rd quartile of balance",
         )
     if not math.isnan(line):
         ax.axvline(line, color="black", ls="--", lw=1, label=f"max median speed of {reference}")
     ax.set_xlabel("Median speed (cm/s)")
-    ax.set_ylabel("Median balance")
-    ax.set_title("Balance against speed (per-generation medians)")
+    ax.set_ylabel("Balance (1 = core kept flat)")
+    ax.set_title("Balance against speed (one point per generation)")
     ax.legend()
     ax.grid(alpha=0.3)
     return FigureResult("balance", fig, frame, notes)
+
+
+def _balance_frame(data: AnalysisData) -> pd.DataFrame:
+    """Per experiment and generation: median speed, median and quartiles of balance."""
+    by = ["experiment", "generation"]
+    speed = quartile_summary(data.population, "speed", by)
+    balance = quartile_summary(data.population, "balance", by)
+    frame = speed[[*by, "median"]].rename(columns={"median": "speed_median"})
+    quartiles = balance[[*by, "median", "q1", "q3"]].rename(
+        columns={"median": "balance_median", "q1": "balance_q1", "q3": "balance_q3"}
+    )
+    return frame.merge(quartiles, on=by, how="left")
 
 
 def pareto_points(data: AnalysisData, generation: int | None = None) -> pd.DataFrame:
@@ -188,7 +219,12 @@ def pareto_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
 
 
 def size_speed_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
-    """Joints against speed of the final robots, with the speed threshold as a dashed line."""
+    """Joints against speed of the final robots, the speed threshold dashed, rows offset.
+
+    Joints are whole numbers, so the experiments' points would hide each other on the same
+    rows; each experiment's row is drawn a little above or below the integer (the CSV keeps
+    the true counts).
+    """
     require_experiments(data, "figure size-speed", minimum=2)
     final = final_generation(data, options.generation)
     frame = final[["experiment", "repetition", "generation", "robot_id", "speed", "joints"]].copy()
@@ -197,16 +233,34 @@ def size_speed_figure(data: AnalysisData, options: FigureOptions) -> FigureResul
     ax = fig.add_subplot()
     names = sorted(str(n) for n in frame["experiment"].unique())
     colours = _colours(names)
-    for exp in names:
+    for exp, offset in zip(names, _row_offsets(len(names)), strict=True):
         rows = frame[frame["experiment"] == exp]
-        ax.scatter(rows["speed"], rows["joints"], s=14, alpha=0.5, color=colours[exp], label=exp)
+        ax.scatter(
+            rows["speed"],
+            rows["joints"] + offset,
+            s=14,
+            alpha=0.5,
+            color=colours[exp],
+            label=exp,
+        )
     ax.axvline(options.threshold, color="black", ls="--", lw=1, label=f"{options.threshold:g} cm/s")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("Speed (cm/s)")
     ax.set_ylabel("Joints")
-    ax.set_title("Joints against speed, final generation")
+    generations = sorted(int(g) for g in frame["generation"].unique())
+    which = f"generation {generations[0]}" if len(generations) == 1 else "final generation"
+    ax.set_title(f"Joints against speed, {which} (rows offset per experiment)")
     ax.legend()
     ax.grid(alpha=0.3)
     return FigureResult("size-speed", fig, frame)
+
+
+def _row_offsets(count: int, spread: float = 0.3) -> list[float]:
+    """Vertical offsets (in joints) that put ``count`` experiments side by side on a row."""
+    if count < 2:
+        return [0.0] * count
+    step = spread / (count - 1)
+    return [-spread / 2 + k * step for k in range(count)]
 
 
 def hypervolume_frame(data: AnalysisData) -> pd.DataFrame:
@@ -245,7 +299,7 @@ def hypervolume_figure(data: AnalysisData, options: FigureOptions) -> FigureResu
     return _quartile_plot(
         "hypervolume",
         summary,
-        "Hypervolume (speed x charge)",
+        "Hypervolume (cm/s x J)",
         "Hypervolume per generation (median, 1st-3rd quartile over runs)",
     )
 
