@@ -184,3 +184,19 @@ def test_bad_pool_settings_name_the_field(workers: int, timeout: float | None, k
     with pytest.raises(ConfigError) as info:
         EvaluationPool(workers=workers, timeout=timeout)
     assert info.value.key == key
+
+
+def always_crashing(t: EvalTask) -> Measures:
+    os._exit(5)
+
+
+def test_a_failed_robot_keeps_its_body_descriptors() -> None:
+    real = task(3)
+    with EvaluationPool(workers=1, timeout=30.0, evaluate_fn=always_crashing) as pool:
+        crashed, unreadable = pool.map([real, marked("not a genotype")])
+    assert not crashed.valid and crashed.failure is not None
+    assert crashed.failure.endswith("retried 1x")
+    # the body is known even though its simulation failed: analysis counts its joints
+    assert crashed.descriptors == evaluate_task(real).descriptors
+    assert crashed.descriptors["joints"] >= 0
+    assert not unreadable.valid and unreadable.descriptors == {}

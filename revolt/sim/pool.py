@@ -24,8 +24,9 @@ from multiprocessing.connection import Connection, wait
 from types import TracebackType
 from typing import Any
 
-from revolt.body import BodyLimits
+from revolt.body import BodyLimits, descriptors, develop
 from revolt.errors import ConfigError, RevoltError
+from revolt.genotype import from_json
 from revolt.sim.evaluate import evaluate
 from revolt.sim.measures import Measures, failed
 from revolt.sim.settings import SimSettings
@@ -55,7 +56,21 @@ def evaluate_task(task: EvalTask) -> Measures:
     return evaluate(task.genotype_json, task.settings, task.limits, task.iterations)
 
 
-def _run_safely(evaluate_fn: EvaluateFn, task: EvalTask) -> Measures:
+def task_failed(task: EvalTask, reason: str) -> Measures:
+    """Failed measures for ``task``, keeping its body's descriptors when it develops.
+
+    A failed robot still has a body: the analysis counts its joints and bricks like any
+    other member of the population. A genotype that cannot even develop keeps none.
+    """
+    try:
+        robot = develop(from_json(task.genotype_json), task.limits, task.iterations)
+        body: dict[str, float] | None = descriptors(robot.body)
+    except Exception:
+        body = None
+    return failed(reason, task.settings.capacity, descriptors=body)
+
+
+def run_safely(evaluate_fn: EvaluateFn, task: EvalTask) -> Measures:
     """Run one task; a Python exception becomes failed measures instead of a crash.
 
     Exceptions are deterministic for the same input, so they are not retried.
@@ -63,7 +78,7 @@ def _run_safely(evaluate_fn: EvaluateFn, task: EvalTask) -> Measures:
     try:
         return evaluate_fn(task)
     except Exception as exc:
-        return failed(f"error: {type(exc).__name__}: {exc}", task.settings.capacity)
+        return task_failed(task, f"error: {type(exc).__name__}: {exc}")
 
 
 def _worker_main(conn: Connection, evaluate_fn: EvaluateFn) -> None:
@@ -81,7 +96,7 @@ def _worker_main(conn: Connection, evaluate_fn: EvaluateFn) -> None:
         if message is None:
             return
         index, task = message
-        conn.send((index, _run_safely(evaluate_fn, task)))
+        conn.send((index, run_safely(evaluate_fn, task)))
 
 
 class _Worker:
@@ -186,7 +201,7 @@ class EvaluationPool:
         if self.workers == 0:
             results = []
             for index, task in enumerate(tasks):
-                results.append(_run_safely(self.evaluate_fn, task))
+                results.append(run_safely(self.evaluate_fn, task))
                 if on_result is not None:
                     on_result(index, results[-1])
             return results
@@ -285,8 +300,7 @@ class _Batch:
         if self.attempts[index] <= RETRIES:
             self.pending.appendleft(index)
             return
-        capacity = self.tasks[index].settings.capacity
-        self._finish(index, failed(f"{reason}, retried {RETRIES}x", capacity))
+        self._finish(index, task_failed(self.tasks[index], f"{reason}, retried {RETRIES}x"))
 
     def _replace(self, worker: _Worker) -> None:
         """Kill ``worker`` and start a fresh one in its place."""
