@@ -17,6 +17,8 @@ which only read the physics state between steps, so recording never changes the 
 from __future__ import annotations
 
 import csv
+import ctypes
+import ctypes.util
 import dataclasses
 import math
 import os
@@ -636,13 +638,39 @@ class _GifSink:
 def require_display() -> None:
     """Raise :class:`UsageError` when PyBullet's GUI has no display to open on.
 
-    On Linux the GUI is an X11 window, so it needs ``DISPLAY``; other systems have one.
+    On Linux the GUI is an X11 window, so it needs ``DISPLAY`` and an X server answering
+    there: PyBullet itself ends the whole process when it cannot connect, so the display
+    is tried first. Other systems always have a window system.
     """
-    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+    if not sys.platform.startswith("linux"):
+        return
+    display = os.environ.get("DISPLAY")
+    if not display:
         raise UsageError(
             "--gui needs a display and DISPLAY is not set; use --video PATH to render "
             "the replay without one"
         )
+    if not _display_answers(display):
+        raise UsageError(
+            f"--gui cannot open the display {display} (no X server answers there); "
+            "use --video PATH to render the replay without one"
+        )
+
+
+def _display_answers(display: str) -> bool:
+    """Whether an X server accepts a connection on ``display`` (through libX11)."""
+    library = ctypes.util.find_library("X11")
+    if library is None:  # PyBullet's window needs libX11 as well
+        return False
+    x11 = ctypes.CDLL(library)
+    x11.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    x11.XOpenDisplay.restype = ctypes.c_void_p
+    x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    handle = x11.XOpenDisplay(display.encode())
+    if not handle:
+        return False
+    x11.XCloseDisplay(handle)
+    return True
 
 
 class GuiViewer:

@@ -237,3 +237,12 @@ def test_replay_as_its_own_process(evolved_db: Path, mover: str, tmp_path: Path)
         [*command, "--gui"], capture_output=True, text=True, env=env, timeout=120, check=False
     )
     assert gui.returncode == 2 and "DISPLAY" in gui.stderr and "Traceback" not in gui.stderr
+
+
+def test_gui_on_a_display_nobody_serves_is_one_line(evolved_db: Path, mover: str) -> None:
+    # Without the check, PyBullet's GUI would end the process itself with status 1.
+    env: dict[str, Any] = {**os.environ, "DISPLAY": ":987"}
+    command = [str(REVOLT), "replay", mover, "--db", str(evolved_db), "--gui"]
+    done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert "cannot open the display :987" in done.stderr and "Traceback" not in done.stderr

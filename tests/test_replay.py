@@ -244,7 +244,17 @@ def test_gui_needs_a_display_on_linux(monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(UsageError, match="DISPLAY"):
         require_display()
     monkeypatch.setenv("DISPLAY", ":0")
+    # An X server answering on the display is all the GUI needs.
+    monkeypatch.setattr("revolt.replay._display_answers", lambda display: display == ":0")
     require_display()
+
+
+def test_gui_on_a_display_without_an_x_server_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    # PyBullet would end the process on it ("cannot connect to X server"); it is asked first.
+    monkeypatch.setattr("sys.platform", "linux")
+    monkeypatch.setenv("DISPLAY", ":987")
+    with pytest.raises(UsageError, match=r"cannot open the display :987 .*--video"):
+        require_display()
 
 
 def _last_generation_rows(path: Path, experiment: str) -> pd.DataFrame:
