@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+import os
 import sqlite3
 import subprocess
 import sys
@@ -10,8 +12,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 from click.testing import CliRunner
+from rich.console import Console
 
 from revolt.cli import cli
+from revolt.cli.progress import ProgressDisplay
+from revolt.experiment import Progress
 from revolt.store import open_store
 
 REPO = Path(__file__).resolve().parents[1]
@@ -164,3 +169,58 @@ def test_bad_selection_exits_2(tmp_path: Path, args: list[str], needle: str) -> 
     assert result.exit_code == 2, result.output
     assert needle in result.output
     assert "Traceback" not in result.output
+
+
+def progress(**changes: object) -> Progress:
+    base: dict[str, object] = {
+        "experiment": "battery",
+        "repetition": 0,
+        "generation": 1,
+        "generations": 2,
+        "status": "running",
+        "evaluations": 8,
+        "evals_per_s": 4.0,
+        "best_speed": 1.5,
+        "hypervolume": 3.25,
+        "eta_s": 65.0,
+    }
+    return Progress(**(base | changes))  # type: ignore[arg-type]
+
+
+def test_plain_lines_when_the_console_is_not_a_terminal() -> None:
+    buffer = io.StringIO()
+    with ProgressDisplay(Console(file=buffer, width=200), live=True) as display:
+        display(progress())
+        display(progress(generation=2, status="finished", eta_s=0.0))
+    lines = buffer.getvalue().splitlines()
+    assert len(lines) == 2
+    assert lines[0].endswith(
+        "battery rep 0: running generation 1/2, 4.0 evals/s, best speed 1.50 cm/s, "
+        "hypervolume 3.25, eta 1m05s"
+    )
+    assert "finished generation 2/2" in lines[1]
+    assert "\x1b[" not in buffer.getvalue()
+
+
+CHILD = "import os; os.write(1, b'child on fd 1\\n'); os.write(2, b'child on fd 2\\n')"
+
+
+def test_live_table_keeps_what_child_processes_write_above_it(
+    capfd: pytest.CaptureFixture[str],
+) -> None:
+    buffer = io.StringIO()
+    console = Console(file=buffer, force_terminal=True, width=120)
+    with ProgressDisplay(console, live=True) as display:
+        # Workers write to the inherited descriptors, past Python and Rich.
+        subprocess.run([sys.executable, "-c", CHILD], check=True)
+        display(progress())
+    os.write(1, b"after the display\n")
+    shown = buffer.getvalue()
+    captured = capfd.readouterr()
+    assert "child on fd 1" in shown and "child on fd 2" in shown
+    assert "child on fd" not in captured.out + captured.err
+    # Descriptors 1 and 2 are given back when the display ends.
+    assert "after the display" in captured.out
+    # The last drawing of the table holds the run's line.
+    assert "revolt evolve" in shown and "1/2" in shown and "3.25" in shown
+    assert "1m05s" in shown

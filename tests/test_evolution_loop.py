@@ -27,6 +27,8 @@ from revolt.evolution import (
     hypervolume_2d,
     initial_population,
     next_generation,
+    non_dominated_ranks,
+    nsga2_survivors,
     repetition_seeds,
 )
 
@@ -222,6 +224,22 @@ def test_nsga2_spreads_the_population_along_the_trade_off() -> None:
     assert fast > max(speeds(results[0])) + 1.0
     assert frugal > CAPACITY - 0.1
     assert results[-1].stats["front_size"] == 20
+
+
+def test_nsga2_loop_keeps_exactly_debs_survivors() -> None:
+    results = run(small(generations=8, formulation="nsga2", crossover_rate=0.5))
+    for before, after in itertools.pairwise(results):
+        pool = [*before.survivors, *after.offspring]
+        valid = [p for p in pool if p.measures.valid]
+        F = np.array([(p.measures.speed, p.measures.remaining_charge) for p in valid])
+        expected = nsga2_survivors(F, min(20, len(valid)))
+        assert [p.id for p in after.survivors if p.measures.valid] == [
+            valid[i].id for i in expected
+        ]
+        # The first front of the pool is kept whole whenever it fits.
+        first = {valid[i].id for i in np.flatnonzero(non_dominated_ranks(F) == 0)}
+        if len(first) <= 20:
+            assert first <= {p.id for p in after.survivors}
 
 
 def test_weighted_formulation_follows_its_weights() -> None:

@@ -69,9 +69,11 @@ def evolve(
     console = Console(highlight=False)
     with open_store(db) as store:
         try:
+            # The display starts first so that the workers the executor starts write
+            # through it, and stops last, once they have exited.
             with (
-                open_executor(configs[0].executor) as executor,
                 ProgressDisplay(console, live=not quiet) as display,
+                open_executor(configs[0].executor) as executor,
             ):
                 run_experiments(configs, store, executor, resume=resume, on_progress=display)
         except KeyboardInterrupt:

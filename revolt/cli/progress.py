@@ -2,12 +2,24 @@
 
 Cron and CI logs get one timestamped line per committed generation; a terminal gets one
 line per run that updates in place.
+
+The live table redraws itself by moving the cursor up over its last drawing, so anything
+else written to the terminal meanwhile would leave stale copies behind. Evaluation
+workers are separate processes whose C libraries (PyBullet's start-up banner, its
+warnings) write straight to file descriptors 1 and 2, past Python and Rich. While the
+table is live, :class:`_OutputRelay` points those descriptors at a pipe and prints what
+comes through it above the table, so nothing is lost and the display stays whole.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import threading
 import time
 from types import TracebackType
+from typing import IO
 
 from rich.console import Console
 from rich.live import Live
@@ -46,9 +58,13 @@ class ProgressDisplay:
         self.live = live and console.is_terminal
         self.rows: dict[tuple[str, int], Progress] = {}
         self._live: Live | None = None
+        self._relay: _OutputRelay | None = None
 
     def __enter__(self) -> ProgressDisplay:
+        """Start the live table; processes started from here on print above it."""
         if self.live:
+            self._relay = _OutputRelay(self.console)
+            self._relay.start()
             self._live = Live(self._table(), console=self.console, refresh_per_second=4)
             self._live.__enter__()
         return self
@@ -59,9 +75,13 @@ class ProgressDisplay:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        if self._live is not None:
-            self._live.update(self._table())
-            self._live.__exit__(exc_type, exc, tb)
+        try:
+            if self._live is not None:
+                self._live.update(self._table())
+                self._live.__exit__(exc_type, exc, tb)
+        finally:
+            if self._relay is not None:
+                self._relay.stop()
 
     def __call__(self, progress: Progress) -> None:
         self.rows[(progress.experiment, progress.repetition)] = progress
@@ -89,3 +109,75 @@ class ProgressDisplay:
                 _duration(p.eta_s),
             )
         return table
+
+
+class _OutputRelay:
+    """Route what is written to file descriptors 1 and 2 through ``console``.
+
+    Child processes inherit the descriptors when they start, so the relay must be started
+    before the evaluation workers. If the console itself writes to descriptor 1 or 2, it
+    is moved to a copy of that descriptor first, so the display still reaches the
+    terminal. :meth:`stop` puts every descriptor back.
+    """
+
+    def __init__(self, console: Console) -> None:
+        self.console = console
+        self._saved: list[tuple[int, int]] = []
+        self._console_file: IO[str] | None = None
+        self._original_file: IO[str] | None = None
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        """Take over descriptors 1 and 2 and start forwarding what arrives on them."""
+        self._move_console()
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(OSError, ValueError):
+                stream.flush()
+        read_end, write_end = os.pipe()
+        for fd in (1, 2):
+            self._saved.append((fd, os.dup(fd)))
+            os.dup2(write_end, fd)
+        os.close(write_end)
+        reader = os.fdopen(read_end, encoding="utf-8", errors="replace")
+        self._thread = threading.Thread(
+            target=self._forward, args=(reader,), name="revolt-output-relay", daemon=True
+        )
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Give descriptors 1 and 2 back and let the forwarding thread finish."""
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(OSError, ValueError):
+                stream.flush()
+        for fd, saved in self._saved:
+            os.dup2(saved, fd)
+            os.close(saved)
+        self._saved = []
+        if self._thread is not None:
+            # The pipe ends when the last child holding it has exited; a child that
+            # outlives the display is left to finish on its own (the thread is a daemon).
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        if self._console_file is not None:
+            self.console.file = self._original_file or sys.stdout
+            self._console_file.close()
+            self._console_file = None
+
+    def _move_console(self) -> None:
+        file = self.console.file
+        try:
+            fileno = file.fileno()
+        except (AttributeError, OSError, ValueError):
+            return  # not a real descriptor (a StringIO in tests): nothing to move
+        if fileno not in (1, 2):
+            return
+        file.flush()
+        encoding = getattr(file, "encoding", None) or "utf-8"
+        self._original_file = file
+        self._console_file = os.fdopen(os.dup(fileno), "w", encoding=encoding, errors="replace")
+        self.console.file = self._console_file
+
+    def _forward(self, reader: IO[str]) -> None:
+        with reader:
+            for line in reader:
+                self.console.print(line.rstrip("\n"), markup=False, highlight=False)
