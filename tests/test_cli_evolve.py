@@ -202,6 +202,16 @@ def test_plain_lines_when_the_console_is_not_a_terminal() -> None:
     assert "\x1b[" not in buffer.getvalue()
 
 
+def test_names_with_brackets_are_shown_as_written() -> None:
+    for terminal in (False, True):
+        buffer = io.StringIO()
+        console = Console(file=buffer, width=160, force_terminal=terminal, color_system=None)
+        with ProgressDisplay(console, live=terminal) as display:
+            display(progress(experiment="speed[fast]"))
+            display(progress(experiment="odd[/b]"))
+        assert "speed[fast]" in buffer.getvalue() and "odd[/b]" in buffer.getvalue()
+
+
 CHILD = "import os; os.write(1, b'child on fd 1\\n'); os.write(2, b'child on fd 2\\n')"
 
 

@@ -80,3 +80,13 @@ def test_a_foreign_file_exits_2_without_traceback(tmp_path: Path) -> None:
 def test_help_has_an_example() -> None:
     result = CliRunner().invoke(cli, ["runs", "--help"])
     assert result.exit_code == 0 and "Example: revolt runs" in result.output
+
+
+def test_names_with_brackets_are_shown_as_written(db_path: Path) -> None:
+    with open_store(db_path) as store:
+        store.create_experiment("speed[fast]", "speed", {}, "0.1.0")
+        store.create_experiment("odd[/b]", "speed", {}, "0.1.0")
+        overview = store.runs_overview()
+    out = io.StringIO()
+    render_table(overview, Console(file=out, width=160, force_terminal=True, color_system=None))
+    assert "speed[fast]" in out.getvalue() and "odd[/b]" in out.getvalue()

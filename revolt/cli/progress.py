@@ -24,6 +24,7 @@ from typing import IO
 from rich.console import Console
 from rich.live import Live
 from rich.table import Table
+from rich.text import Text
 
 from revolt.experiment import Progress
 
@@ -89,7 +90,9 @@ class ProgressDisplay:
             self._live.update(self._table())
         else:
             stamp = time.strftime("%Y-%m-%d %H:%M:%S")
-            self.console.print(f"{stamp} {plain_line(progress)}", highlight=False, soft_wrap=True)
+            # markup=False: experiment names are the user's text, brackets included.
+            line = f"{stamp} {plain_line(progress)}"
+            self.console.print(line, markup=False, highlight=False, soft_wrap=True)
 
     def _table(self) -> Table:
         table = Table(title="revolt evolve", expand=False)
@@ -99,7 +102,7 @@ class ProgressDisplay:
         table.add_column("eta", justify="right")
         for p in self.rows.values():
             table.add_row(
-                p.experiment,
+                Text(p.experiment),
                 str(p.repetition),
                 p.status,
                 f"{p.generation}/{p.generations}",

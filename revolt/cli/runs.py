@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import click
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 from revolt.cli.options import db_option
 from revolt.store import RunOverview, open_store
@@ -55,7 +56,8 @@ def render_table(overview: Sequence[RunOverview], console: Console) -> None:
     """Print the overview as a Rich table."""
     table = Table(*_HEADERS, title="revolt runs")
     for entry in overview:
-        table.add_row(*_cells(entry))
+        # Text cells: names are the user's text and may hold brackets Rich reads as markup.
+        table.add_row(*(Text(cell) for cell in _cells(entry)))
     console.print(table)
 
 
