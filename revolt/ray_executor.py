@@ -19,6 +19,7 @@ Only evaluation happens on the cluster: the driver keeps the database connection
 from __future__ import annotations
 
 import logging
+import os
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -27,20 +28,20 @@ from typing import Any
 
 from revolt.config import ExecutorSettings
 from revolt.errors import ConfigError, RevoltError, UsageError
-from revolt.sim.measures import Measures, failed
-from revolt.sim.pool import RETRIES, EvalTask, EvaluateFn, evaluate_task
+from revolt.sim.measures import Measures
+from revolt.sim.pool import RETRIES, EvalTask, EvaluateFn, evaluate_task, run_safely, task_failed
 
 __all__ = ["RayExecutor"]
 
 _INSTALL_HINT = "the Ray executor needs ray: pip install 'revolt[ray]'"
 
 
-def _evaluate_on_worker(evaluate_fn: EvaluateFn, task: EvalTask) -> Measures:
-    """What a Ray worker runs: one evaluation, a Python error turned into failed measures."""
-    try:
-        return evaluate_fn(task)
-    except Exception as exc:
-        return failed(f"error: {type(exc).__name__}: {exc}", task.settings.capacity)
+def _warm_worker() -> int:
+    """Import the simulation and open its PyBullet client in a Ray worker process."""
+    from revolt.sim.world import get_world
+
+    get_world()
+    return os.getpid()
 
 
 def _import_ray() -> Any:
@@ -93,7 +94,11 @@ class RayExecutor:
             self._owns_ray = True
         self._ray = ray
         # Ray's own retries are off: crashes and hangs are retried here, once, like the pool.
-        self._remote = ray.remote(num_cpus=1, max_retries=0)(_evaluate_on_worker)
+        self._remote = ray.remote(num_cpus=1, max_retries=0)(run_safely)
+        # One warm worker per CPU before any clock runs (the pool's workers likewise say
+        # "ready" first), so a timeout measures an evaluation, not start-up and imports.
+        warm = ray.remote(num_cpus=1)(_warm_worker)
+        ray.get([warm.remote() for _ in range(self.slots())])
 
     def _init(self, ray: Any) -> None:
         address = self.settings.address
@@ -205,8 +210,7 @@ class _RayBatch:
         if self.attempts[index] <= RETRIES:
             self.pending.appendleft(index)
             return
-        capacity = self.tasks[index].settings.capacity
-        self._finish(index, failed(f"{reason}, retried {RETRIES}x", capacity))
+        self._finish(index, task_failed(self.tasks[index], f"{reason}, retried {RETRIES}x"))
 
     def _finish(self, index: int, measures: Measures) -> None:
         self.results[index] = measures

@@ -120,7 +120,9 @@ def test_results_come_back_in_input_order(ray_cluster: None) -> None:
 
 def test_hang_crash_and_error_become_failed_measures(ray_cluster: None) -> None:
     tasks = [task(1), marked("hang"), marked("crash"), marked("raise"), task(2)]
-    settings = ExecutorSettings(kind="ray", workers=2, timeout=3.0)
+    # The timeout also covers starting a fresh Ray worker after the crash (imports and
+    # all), so it leaves room for a loaded machine.
+    settings = ExecutorSettings(kind="ray", workers=2, timeout=8.0)
     finished: list[int] = []
     with RayExecutor(settings, evaluate_fn=misbehaving) as executor:
         got = executor.map(tasks, on_result=lambda index, _m: finished.append(index))
@@ -128,7 +130,7 @@ def test_hang_crash_and_error_become_failed_measures(ray_cluster: None) -> None:
     assert got[0] == evaluate_task(tasks[0])
     assert got[4] == evaluate_task(tasks[4])
     hang, crash, error = got[1], got[2], got[3]
-    assert not hang.valid and hang.failure == "timed out after 3 s, retried 1x"
+    assert not hang.valid and hang.failure == "timed out after 8 s, retried 1x"
     assert not crash.valid and crash.failure is not None
     assert crash.failure.startswith("worker crashed") and crash.failure.endswith("retried 1x")
     assert not error.valid and error.failure == "error: ValueError: no such robot"
