@@ -34,13 +34,13 @@ from typing import IO, Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
-import pybullet as pb
 
 from revolt.body import BodyLimits, Robot, descriptors, develop
 from revolt.config import ExperimentConfig
 from revolt.errors import ConfigError, UsageError
 from revolt.genotype import from_json
 from revolt.sim import Measures, Recorder, SimSettings, simulate
+from revolt.sim.bullet import pb
 from revolt.store import RobotRecord, RobotRow, Store
 
 __all__ = [

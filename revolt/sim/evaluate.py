@@ -7,12 +7,12 @@ from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
-import pybullet as pb
 
 from revolt.body import BodyLimits, Robot, descriptors, develop, to_urdf
 from revolt.errors import RevoltError
 from revolt.genotype import from_json
 from revolt.sim.battery import discharge, make_meter
+from revolt.sim.bullet import pb
 from revolt.sim.measures import Measures, Pose, balance, exploit, failed, speed_cm_s
 from revolt.sim.settings import SimSettings
 from revolt.sim.world import get_world

@@ -15,9 +15,8 @@ import shutil
 import tempfile
 from typing import Any
 
-import pybullet as pb
-
 from revolt.errors import RevoltError
+from revolt.sim.bullet import pb
 from revolt.sim.settings import SimSettings
 
 GRAVITY = -9.81
