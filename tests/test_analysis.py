@@ -263,6 +263,15 @@ def test_welch_is_nan_with_a_note_when_a_group_is_too_small(data: AnalysisData) 
     assert math.isnan(result.p) and result.note == "fewer than 2 robots in b"
 
 
+def test_welch_with_a_constant_group_is_quiet_and_noted(recwarn: pytest.WarningsRecorder) -> None:
+    # every baseline robot has 10 joints: scipy would warn about precision
+    result = welch_test([10.0] * 6, [8.0, 6.0, 10.0, 9.0], ("baseline", "battery"))
+    expected = stats.ttest_ind([10.0] * 6, [8.0, 6.0, 10.0, 9.0], equal_var=False)
+    assert result.p == pytest.approx(expected.pvalue)
+    assert result.note == "no spread in baseline"
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
 def test_summary_table_has_quartiles_of_every_measure(data: AnalysisData) -> None:
     frame = make_table("summary", data).frame
     pop = data.population

@@ -30,7 +30,8 @@ def _cell(value: Any) -> str:
 def _welch_line(welch: WelchResult) -> str:
     if math.isnan(welch.p):
         return f"Welch's t-test: p = NaN ({welch.note})"
-    return f"Welch's t-test: t = {welch.t:.4g}, p = {welch.p:.3g}"
+    line = f"Welch's t-test: t = {welch.t:.4g}, p = {welch.p:.3g}"
+    return f"{line} ({welch.note})" if welch.note else line
 
 
 def _rows(frame: pd.DataFrame) -> list[list[str]]:

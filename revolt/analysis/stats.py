@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -47,10 +48,16 @@ def welch_test(a: Sequence[float], b: Sequence[float], names: tuple[str, str]) -
     small = [name for name, group in zip(names, (a, b), strict=True) if len(group) < 2]
     if small:
         return WelchResult(math.nan, math.nan, f"fewer than 2 robots in {', '.join(small)}")
-    result = scipy_stats.ttest_ind(
-        np.asarray(a, dtype=float), np.asarray(b, dtype=float), equal_var=False
-    )
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    with warnings.catch_warnings():
+        # A group of identical values (all robots with 10 joints) makes scipy warn about
+        # precision; the result is still right, and the note below says what happened.
+        warnings.simplefilter("ignore", RuntimeWarning)
+        result = scipy_stats.ttest_ind(x, y, equal_var=False)
     t, p = float(result.statistic), float(result.pvalue)
     if math.isnan(p):
         return WelchResult(t, p, "both groups have zero variance")
+    constant = [name for name, group in zip(names, (x, y), strict=True) if np.ptp(group) == 0]
+    if constant:
+        return WelchResult(t, p, f"no spread in {', '.join(constant)}")
     return WelchResult(t, p)
