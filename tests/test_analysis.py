@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -263,13 +264,18 @@ def test_welch_is_nan_with_a_note_when_a_group_is_too_small(data: AnalysisData) 
     assert math.isnan(result.p) and result.note == "fewer than 2 robots in b"
 
 
-def test_welch_with_a_constant_group_is_quiet_and_noted(recwarn: pytest.WarningsRecorder) -> None:
-    # every baseline robot has 10 joints: scipy would warn about precision
-    result = welch_test([10.0] * 6, [8.0, 6.0, 10.0, 9.0], ("baseline", "battery"))
-    expected = stats.ttest_ind([10.0] * 6, [8.0, 6.0, 10.0, 9.0], equal_var=False)
+def test_welch_with_a_constant_group_is_quiet_and_noted() -> None:
+    # every baseline robot has 10 joints: scipy alone would warn about precision
+    constant, spread = [10.0] * 6, [8.0, 6.0, 10.0, 9.0]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = welch_test(constant, spread, ("baseline", "battery"))
+    assert not caught
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        expected = stats.ttest_ind(constant, spread, equal_var=False)
     assert result.p == pytest.approx(expected.pvalue)
     assert result.note == "no spread in baseline"
-    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
 
 
 def test_summary_table_has_quartiles_of_every_measure(data: AnalysisData) -> None:
