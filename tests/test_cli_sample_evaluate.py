@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -10,6 +11,7 @@ from click.testing import CliRunner
 from revolt.body import BodyLimits, develop
 from revolt.cli import cli
 from revolt.cli.sample import sample_genotype
+from revolt.config import load_config
 from revolt.genotype import to_json
 from revolt.sim import Measures, SimSettings, evaluate
 
@@ -59,3 +61,21 @@ def test_help_shows_an_evaluate_example() -> None:
     code, output = run("--help")
     assert code == 0
     assert "--evaluate" in output and "revolt sample --seed 3 --evaluate" in output
+
+
+def test_settings_can_come_from_an_experiment_of_the_config() -> None:
+    config_path = Path(__file__).resolve().parents[1] / "experiments.toml"
+    args = ["--seed", "5", "--evaluate", "--json", "--config", str(config_path)]
+    code, output = run(*args, "--profile", "tiny", "--experiment", "battery")
+    assert code == 0, output
+    report = json.loads(output)
+    config = load_config(config_path, "tiny", ["battery"])[0]
+    genotype = sample_genotype(5, config.genotype)
+    expected = evaluate(to_json(genotype), config.simulation, config.body)
+    # tiny: 2 s runs, at most 4 joints, the calibrated capacity
+    assert report["lifetime"] == expected.lifetime <= 2.0
+    assert report["joints"] == expected.descriptors["joints"] <= 4
+    assert report["energy"] + report["remaining_charge"] == pytest.approx(26.8)
+    assert report["speed"] == expected.speed
+    code, output = run("--seed", "5", "--config", "missing.toml")
+    assert code == 2 and "missing.toml" in output

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -12,6 +13,7 @@ from rich.console import Console
 from rich.table import Table
 
 from revolt.body import BodyLimits, Robot, descriptors, develop, save_body_png, to_urdf
+from revolt.config import load_config
 from revolt.errors import UsageError
 from revolt.genotype import Genotype, GenotypeSettings, random_genotype, to_json
 from revolt.sim import SimSettings, simulate
@@ -51,9 +53,18 @@ def describe(robot: Robot) -> dict[str, Any]:
     "--evaluate",
     "run_evaluation",
     is_flag=True,
-    help="Also simulate the robot (default simulation settings) and print its measures.",
+    help="Also simulate the robot and print its measures (settings: defaults or --config).",
 )
 @click.option("--duration", type=float, help="Simulated seconds for --evaluate (default 60).")
+@click.option(
+    "--config",
+    "config_path",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Take genotype, body and simulation settings from this experiments file.",
+)
+@click.option("--profile", default="paper", show_default=True, help="Profile of --config.")
+@click.option("--experiment", default=None, help="Experiment of --config (default: the first).")
 def sample(
     seed: int,
     as_json: bool,
@@ -61,21 +72,28 @@ def sample(
     png_path: Path | None,
     run_evaluation: bool,
     duration: float | None,
+    config_path: Path | None,
+    profile: str,
+    experiment: str | None,
 ) -> None:
     """Develop a random robot and print its descriptors.
 
     Example: revolt sample --seed 3 --json --urdf robot.urdf --png robot.png
 
     Example: revolt sample --seed 3 --evaluate --duration 10 --json
+
+    Example: revolt sample --seed 3 --evaluate --config experiments.toml --profile quick
     """
     if duration is not None and not run_evaluation:
         raise UsageError("--duration only applies with --evaluate")
-    settings = GenotypeSettings()
+    settings, limits, simulation = _settings(config_path, profile, experiment)
     genotype = sample_genotype(seed, settings)
-    robot = develop(genotype, BodyLimits(), settings.iterations)
+    robot = develop(genotype, limits, settings.iterations)
     report = describe(robot)
     if run_evaluation:
-        report.update(_measures(robot, duration, with_pose=as_json))
+        if duration is not None:
+            simulation = dataclasses.replace(simulation, duration=duration)
+        report.update(_measures(robot, simulation, with_pose=as_json))
     if urdf_path is not None:
         _write(urdf_path, lambda path: path.write_text(to_urdf(robot, name=f"sample{seed}")))
     if png_path is not None:
@@ -87,9 +105,18 @@ def sample(
         _print_table(seed, report)
 
 
-def _measures(robot: Robot, duration: float | None, with_pose: bool) -> dict[str, Any]:
+def _settings(
+    config_path: Path | None, profile: str, experiment: str | None
+) -> tuple[GenotypeSettings, BodyLimits, SimSettings]:
+    """The built-in defaults, or those of an experiment of a config file."""
+    if config_path is None:
+        return GenotypeSettings(), BodyLimits(), SimSettings()
+    config = load_config(config_path, profile, [experiment] if experiment else None)[0]
+    return config.genotype, config.body, config.simulation
+
+
+def _measures(robot: Robot, settings: SimSettings, with_pose: bool) -> dict[str, Any]:
     """Simulate the robot and return its measures (descriptors are already reported)."""
-    settings = SimSettings() if duration is None else SimSettings(duration=duration)
     measures = simulate(robot, settings).to_dict()
     del measures["descriptors"]
     if not with_pose:
