@@ -87,6 +87,7 @@ def test_existing_experiment_needs_resume(tmp_path: Path) -> None:
     # a finished run resumes to nothing new
     code, output = evolve(db, "--experiment", "baseline", "--resume")
     assert code == 0, output
+    assert "baseline rep 0: already finished (2 generations)" in output
     after = tables(db)
     pd.testing.assert_frame_equal(before[0], after[0])
 

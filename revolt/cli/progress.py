@@ -43,6 +43,13 @@ def _duration(seconds: float | None) -> str:
 
 def plain_line(p: Progress) -> str:
     """One log line for a progress report."""
+    if p.status == "skipped":
+        return f"{p.experiment} rep {p.repetition}: already finished ({p.generations} generations)"
+    if p.status == "resumed":
+        return (
+            f"{p.experiment} rep {p.repetition}: resuming after generation "
+            f"{p.generation}/{p.generations}"
+        )
     return (
         f"{p.experiment} rep {p.repetition}: {p.status} generation {p.generation}/"
         f"{p.generations}, {_number(p.evals_per_s, 1)} evals/s, best speed "
