@@ -372,6 +372,31 @@ def test_bodies_figure_caps_the_number_of_drawings(data: AnalysisData) -> None:
         assert f"{exp}: drew the 1 fastest of {sizes[exp]} robots" in result.notes
 
 
+def test_bodies_figure_draws_copies_of_one_robot_once() -> None:
+    base = synthetic_data()
+    front = pareto_points(base)
+    front = front[front["non_dominated"] & (front["experiment"] == "battery")]
+    front = front.sort_values("speed", ascending=False)  # the figure's order
+    assert len(front) >= 3, "the synthetic battery front should hold several robots"
+    ids = list(front["robot_id"])
+    original = base.genotypes(ids)
+    # every battery front robot but the fastest is a copy of the second fastest
+    twin = original[ids[1]]
+    shared = {rid: (original[rid] if k == 0 else twin) for k, rid in enumerate(ids)}
+    data = AnalysisData(
+        base.population,
+        base.generations,
+        base.configs,
+        genotypes=lambda wanted: {i: shared.get(i) or base.genotypes([i])[i] for i in wanted},
+    )
+    result = make_figure("bodies", data)
+    battery = result.data[result.data["experiment"] == "battery"]
+    assert battery["copies"].tolist() == [1, len(ids) - 1]
+    assert f"battery: {len(ids)} front robots, 2 distinct bodies" in result.notes
+    everything = make_figure("bodies", data, FigureOptions(copies=True))
+    assert (everything.data["experiment"] == "battery").sum() == len(ids)
+
+
 def test_failed_robots_are_never_on_the_front() -> None:
     population = synthetic_population(seed=9)
     last = population["generation"] == population["generation"].max()

@@ -48,7 +48,13 @@ def draw_front(
     blocks = fig.subfigures(len(names), 1, squeeze=False, height_ratios=heights)[:, 0]
     for block, exp, rows in zip(blocks, names, heights, strict=True):
         robots = front[front["experiment"] == exp]
-        block.suptitle(f"{exp}: final Pareto front ({len(robots)} robots, fastest first)")
+        total = int(robots["copies"].sum()) if "copies" in robots else len(robots)
+        shown = (
+            f"{len(robots)} distinct bodies of {total} robots"
+            if total > len(robots)
+            else (f"{len(robots)} robots")
+        )
+        block.suptitle(f"{exp}: final Pareto front ({shown}, fastest first)")
         axes = block.subplots(rows, columns, squeeze=False).ravel()
         for ax in axes:
             ax.set_axis_off()
@@ -60,7 +66,9 @@ def draw_front(
             draw_body(built.body, ax)
             ax.set_aspect("equal")
             ax.set_axis_off()
-            ax.set_title(f"{float(robot['speed']):.2f} cm/s", fontsize=8)
+            copies = int(robot.get("copies", 1))
+            label = f"{float(robot['speed']):.2f} cm/s" + (f" (x{copies})" if copies > 1 else "")
+            ax.set_title(label, fontsize=8)
     _same_scale([ax for block in blocks for ax in block.axes if ax.patches])
     return fig
 

@@ -43,6 +43,7 @@ class FigureOptions:
     generation: int | None = None
     battery: str | None = None
     max_bodies: int = DEFAULT_MAX_BODIES
+    copies: bool = False  # bodies: draw every copy of a robot, not one per distinct genotype
 
 
 @dataclass(frozen=True)
@@ -312,7 +313,10 @@ def bodies_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
     front = points[points["non_dominated"]].sort_values(
         ["experiment", "speed"], ascending=[True, False], ignore_index=True
     )
-    notes = []
+    notes: list[str] = []
+    genotypes = data.genotypes(list(front["robot_id"]))
+    if not options.copies:
+        front = _distinct_bodies(front, genotypes, data.configs, notes)
     kept = []
     for exp, rows in front.groupby("experiment", sort=True):
         if len(rows) > options.max_bodies:
@@ -320,9 +324,38 @@ def bodies_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
         kept.append(rows.head(options.max_bodies))
     front = pd.concat(kept, ignore_index=True)
     front["order"] = front.groupby("experiment").cumcount() + 1
-    genotypes = data.genotypes(list(front["robot_id"]))
     fig = draw_front(front, genotypes, data.configs)
     return FigureResult("bodies", fig, front, tuple(notes))
+
+
+def _distinct_bodies(
+    front: pd.DataFrame,
+    genotypes: Mapping[str, str],
+    configs: Mapping[str, Mapping[str, Any]],
+    notes: list[str],
+) -> pd.DataFrame:
+    """One row per distinct robot (body and brain) of each front, with its ``copies``.
+
+    Small populations often end with many copies of one robot, developed from genotypes
+    that differ only in symbols that never take effect; drawing each copy would hide the
+    few distinct bodies. The first (fastest) copy stands for the others.
+    """
+    from revolt.analysis.bodies import rebuild
+
+    def key(row: pd.Series) -> str:
+        robot_id = str(row["robot_id"])
+        if robot_id not in genotypes:
+            return robot_id
+        return repr(rebuild(genotypes[robot_id], configs.get(str(row["experiment"]), {})))
+
+    keyed = front.assign(robot=front.apply(key, axis=1))
+    counts = keyed.groupby(["experiment", "robot"])["robot_id"].transform("size")
+    keyed = keyed.assign(copies=counts).drop_duplicates(["experiment", "robot"])
+    for exp, rows in keyed.groupby("experiment", sort=True):
+        total = int(rows["copies"].sum())
+        if total > len(rows):
+            notes.append(f"{exp}: {total} front robots, {len(rows)} distinct bodies")
+    return keyed.drop(columns="robot").reset_index(drop=True)
 
 
 FigureFunction = Callable[[AnalysisData, FigureOptions], FigureResult]

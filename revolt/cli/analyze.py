@@ -53,6 +53,7 @@ _SUFFIX_FORMATS = {".csv": "csv", ".json": "json", ".md": "md", ".txt": "rich"}
 @click.option("--generation", type=int, default=None, help="Instead of the final generation.")
 @click.option("--battery-experiment", "battery", metavar="NAME", help="Default: the NSGA-II one.")
 @click.option("--max-bodies", type=int, default=40, show_default=True, help="Per experiment.")
+@click.option("--copies", is_flag=True, help="bodies: draw every copy of a robot on the front.")
 def analyze(
     db: str,
     figure: str | None,
@@ -66,6 +67,7 @@ def analyze(
     generation: int | None,
     battery: str | None,
     max_bodies: int,
+    copies: bool,
 ) -> None:
     """Make the paper's figures and tables from a results database.
 
@@ -78,7 +80,7 @@ def analyze(
     if [figure is not None, table is not None, everything].count(True) != 1:
         raise UsageError("choose exactly one of --figure NAME, --table NAME or --all")
     _check_ranges(threshold, joints, generation, max_bodies)
-    figure_options = FigureOptions(threshold, generation, battery, max_bodies)
+    figure_options = FigureOptions(threshold, generation, battery, max_bodies, copies)
     table_options = TableOptions(threshold, joints, generation)
     with open_store(db, create=False) as store:
         data = load_analysis(store, tuple(experiments))
