@@ -43,7 +43,7 @@ class Progress:
     repetition: int
     generation: int  # last committed generation (0 = the initial population)
     generations: int
-    status: str  # "running", "resumed", "finished", "skipped"
+    status: str  # "starting", "running", "resumed", "finished", "skipped"
     evaluations: int = 0  # evaluations done by this process for this run
     evals_per_s: float = 0.0
     best_speed: float | None = None
@@ -132,6 +132,9 @@ def _run_repetition(
     start = _stored_population(store, run_id)
     if start is not None:
         report(Progress(config.name, repetition, start.generation, generations, "resumed"))
+    else:
+        # The initial population takes a whole generation's evaluations: show the run now.
+        report(Progress(config.name, repetition, 0, generations, "starting"))
     store.set_run_status(run_id, "running")
     meter = _Meter(config, repetition, report)
     with _status_on_exit(store, run_id):

@@ -43,6 +43,7 @@ def test_tiny_profile_through_cli_runner(tmp_path: Path) -> None:
     db = tmp_path / "r.db"
     code, output = evolve(db)
     assert code == 0, output
+    assert "baseline rep 0: evaluating the initial population" in output
     assert "baseline rep 0: running generation 2/2" in output
     with open_store(db, create=False) as store:
         population = store.population_frame()

@@ -45,6 +45,8 @@ def plain_line(p: Progress) -> str:
     """One log line for a progress report."""
     if p.status == "skipped":
         return f"{p.experiment} rep {p.repetition}: already finished ({p.generations} generations)"
+    if p.status == "starting":
+        return f"{p.experiment} rep {p.repetition}: evaluating the initial population"
     if p.status == "resumed":
         return (
             f"{p.experiment} rep {p.repetition}: resuming after generation "
