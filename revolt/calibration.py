@@ -15,12 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from revolt.body import develop
 from revolt.config import ExperimentConfig
-from revolt.errors import RevoltError, UsageError
-from revolt.executor import Executor
+from revolt.errors import ConfigError, RevoltError
+from revolt.executors import EvalTask, Executor, evaluate_tasks
 from revolt.genotype import Genotype, random_genotype, to_json
-from revolt.sim.pool import EvalTask
 
 PAPER_RATIO = 10.0 / 12.0  # the paper's capacity over the mean use of a maximum-size robot
 UNLIMITED = 1e6  # J: far more than any robot can use in a run, so no run ends early
@@ -82,12 +80,12 @@ def maximum_size_genotypes(
     bodies with the joint limit are found, and then the largest are kept.
     """
     if samples < 1:
-        raise UsageError(f"--samples must be at least 1 (got {samples})")
+        raise ConfigError("samples", f"at least 1 (got {samples})")
     found: list[tuple[int, int, Genotype]] = []
     wanted = config.body.max_joints
     for draw in range(max_draws):
         genotype = random_genotype(rng, config.genotype)
-        body = develop(genotype, config.body, config.genotype.iterations).body
+        body = EvalTask.of(config, to_json(genotype)).develop().body
         if body.joints == wanted:
             found.append((body.bricks, draw, genotype))
         if len(found) >= 4 * samples:
@@ -103,20 +101,20 @@ def maximum_size_genotypes(
 def calibrate(config: ExperimentConfig, samples: int, seed: int, executor: Executor) -> Calibration:
     """Simulate ``samples`` maximum-size robots without a battery limit and summarise."""
     genotypes = maximum_size_genotypes(config, samples, np.random.default_rng(seed))
-    unlimited = dataclasses.replace(config.simulation, capacity=UNLIMITED)
-    tasks = [
-        EvalTask(to_json(g), unlimited, config.body, config.genotype.iterations) for g in genotypes
-    ]
-    measures = executor.map(tasks)
-    valid = [m for m in measures if m.valid]
+    unlimited = dataclasses.replace(
+        config, simulation=dataclasses.replace(config.simulation, capacity=UNLIMITED)
+    )
+    tasks = [EvalTask.of(unlimited, to_json(g)) for g in genotypes]
+    outcomes = evaluate_tasks(tasks, executor)
+    valid = [o for o in outcomes if o.valid]
     if not valid:
         raise RevoltError("every calibration run failed; see the simulation settings")
     return Calibration(
-        energies=tuple(m.energy for m in valid),
-        joints=tuple(int(m.descriptors.get("joints", 0)) for m in valid),
-        bricks=tuple(int(m.descriptors.get("bricks", 0)) for m in valid),
-        lifetimes=tuple(m.lifetime for m in valid),
+        energies=tuple(o.energy for o in valid),
+        joints=tuple(int(o.body.get("joints", 0)) for o in valid),
+        bricks=tuple(int(o.body.get("bricks", 0)) for o in valid),
+        lifetimes=tuple(o.measures.lifetime for o in valid),
         duration=config.simulation.duration,
         seed=seed,
-        invalid=len(measures) - len(valid),
+        invalid=len(outcomes) - len(valid),
     )

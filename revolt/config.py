@@ -23,28 +23,27 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
-import types
-import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any
 
+from revolt.body import BodyLimits
 from revolt.errors import ConfigError
+from revolt.evolution import EvolutionSettings
+from revolt.executors.settings import ExecutorSettings
+from revolt.genotype import GenotypeSettings
+from revolt.sim import SimSettings
+from revolt.typecheck import (
+    as_table,
+    check_keys,
+    coerce,
+    construct,
+    field_hints,
+    join,
+)
 
-if TYPE_CHECKING:
-    from revolt.body import BodyLimits
-    from revolt.evolution import EvolutionSettings
-    from revolt.genotype import GenotypeSettings
-    from revolt.sim import SimSettings
-
-__all__ = [
-    "DEFAULT_PROFILE",
-    "ExecutorSettings",
-    "ExperimentConfig",
-    "load_config",
-    "settings_from_table",
-]
+__all__ = ["DEFAULT_PROFILE", "ExperimentConfig", "load_config"]
 
 DEFAULT_PROFILE = "paper"
 
@@ -53,29 +52,10 @@ _EVOLUTION_SHORTCUTS = ("formulation", "weights", "energy_limit")
 # Scalar keys that live beside the sections (in protocol, experiments and profiles).
 _RUN_KEYS: dict[str, type] = {"seed": int, "repetitions": int}
 
-
-@dataclass(frozen=True)
-class ExecutorSettings:
-    """Where evaluations run. None of it changes results, so it is not compared on resume.
-
-    ``workers`` defaults to a fixed 2 rather than the machine's core count, so that the
-    resolved config reads the same on every machine; ``revolt evolve --workers N`` changes
-    it. ``timeout`` is the wall-clock limit of one evaluation in seconds; ``address`` is the
-    Ray cluster to join (``None`` starts a local one) and is ignored by the process pool.
-    """
-
-    kind: Literal["pool", "ray"] = "pool"
-    workers: int = 2
-    timeout: float = 300.0
-    address: str | None = None
-
-    def __post_init__(self) -> None:
-        if self.kind not in ("pool", "ray"):
-            raise ConfigError("kind", f"one of 'pool', 'ray' (got {self.kind!r})")
-        if self.workers < 0:
-            raise ConfigError("workers", f"an integer >= 0 (got {self.workers})")
-        if not self.timeout > 0:
-            raise ConfigError("timeout", f"seconds > 0 (got {self.timeout})")
+#: For stored configs: the value a setting had before it existed, by section and key. A
+#: config stored by an older revolt lacks the settings added since, and a missing one
+#: means the behaviour of the version that wrote it, which is not always today's default.
+LEGACY: dict[str, dict[str, Any]] = {}
 
 
 @dataclass(frozen=True)
@@ -125,7 +105,7 @@ class ExperimentConfig:
         validated exactly as in the TOML file.
         """
         path = "config"
-        _check_keys(data, {"name", *_RUN_KEYS, *_SECTION_NAMES}, path)
+        check_keys(data, {"name", *_RUN_KEYS, *_SECTION_NAMES}, path)
         name = data.get("name")
         if not isinstance(name, str):
             raise ConfigError(f"{path}.name", f"a string (got {name!r})")
@@ -133,21 +113,22 @@ class ExperimentConfig:
         layer.add_run_keys(data)
         for section in _SECTION_NAMES:
             table = data.get(section, {})
-            layer.add_section(section, _table(table, f"{path}.{section}"))
+            layer.add_section(section, as_table(table, f"{path}.{section}"))
         return _resolve(name, [layer])
 
+    @classmethod
+    def from_stored(cls, data: Mapping[str, Any]) -> ExperimentConfig:
+        """Rebuild a config stored with an experiment, by whichever revolt version.
 
-def settings_from_table(cls: type[Any], table: Mapping[str, Any], path: str) -> Any:
-    """Build the settings dataclass ``cls`` from a config table, checking every key.
-
-    Allowed keys are the dataclass fields; each value is checked against the field's type
-    hint (bools are not ints, ints are accepted for floats, lists for tuples); the class's
-    ``__post_init__`` checks ranges. Errors carry ``path`` as their section prefix.
-    """
-    hints = _field_hints(cls)
-    _check_keys(table, set(hints), path)
-    values = {key: _coerce(value, hints[key], f"{path}.{key}") for key, value in table.items()}
-    return _construct(cls, values, {key: path for key in values}, path)
+        A setting the stored config lacks takes its :data:`LEGACY` value (the behaviour
+        before the setting existed), or else its default.
+        """
+        filled = {key: value for key, value in data.items()}
+        for section, values in LEGACY.items():
+            stored = filled.get(section)
+            if isinstance(stored, Mapping):
+                filled[section] = {**values, **stored}
+        return cls.from_dict(filled)
 
 
 # --- loading -------------------------------------------------------------------------------
@@ -167,10 +148,10 @@ def load_config(
     :class:`ConfigError` with a one-line message naming the key; nothing is written.
     """
     document = _read_toml(Path(path))
-    _check_keys(document, {"protocol", "experiments", "profiles"}, "")
-    protocol = _table(document.get("protocol", {}), "protocol")
-    all_experiments = _table(document.get("experiments", {}), "experiments")
-    profiles = _table(document.get("profiles", {}), "profiles")
+    check_keys(document, {"protocol", "experiments", "profiles"}, "")
+    protocol = as_table(document.get("protocol", {}), "protocol")
+    all_experiments = as_table(document.get("experiments", {}), "experiments")
+    profiles = as_table(document.get("profiles", {}), "profiles")
     if not all_experiments:
         raise ConfigError("experiments", "at least one [experiments.NAME] table is needed")
 
@@ -182,9 +163,9 @@ def load_config(
         allowed = ", ".join(profile_layers)
         raise ConfigError("profile", f"unknown profile {profile!r}; allowed: {allowed}")
     override_layer = _Layer("overrides")
-    override_layer.add_table(_expand_dotted(overrides or {}))
+    override_layer.addas_table(_expand_dotted(overrides or {}))
     protocol_layer = _Layer("protocol")
-    protocol_layer.add_table(protocol)
+    protocol_layer.addas_table(protocol)
 
     configs = {}
     for name, raw in all_experiments.items():
@@ -226,16 +207,16 @@ def _profile_names(profiles: Mapping[str, Any]) -> list[str]:
 def _profile_layer(profiles: Mapping[str, Any], profile: str) -> _Layer:
     path = f"profiles.{profile}"
     layer = _Layer(path)
-    layer.add_table(_table(profiles.get(profile, {}), path))
+    layer.addas_table(as_table(profiles.get(profile, {}), path))
     return layer
 
 
 def _experiment_layer(name: str, raw: Any) -> _Layer:
     path = f"experiments.{name}"
-    table = dict(_table(raw, path))
+    table = dict(as_table(raw, path))
     shortcuts = {key: table.pop(key) for key in _EVOLUTION_SHORTCUTS if key in table}
     layer = _Layer(path)
-    layer.add_table(table, extra_keys=_EVOLUTION_SHORTCUTS)
+    layer.addas_table(table, extra_keys=_EVOLUTION_SHORTCUTS)
     if shortcuts:
         # Shortcuts are written at the experiment level, so that is where errors point.
         layer.add_section("evolution", shortcuts, origin=path)
@@ -264,29 +245,29 @@ class _Layer:
         self.run: dict[str, tuple[Any, str]] = {}
         self.sections: dict[str, dict[str, tuple[Any, str]]] = {}
 
-    def add_table(self, table: Mapping[str, Any], extra_keys: Sequence[str] = ()) -> None:
+    def addas_table(self, table: Mapping[str, Any], extra_keys: Sequence[str] = ()) -> None:
         # extra_keys are handled by the caller; they are listed so a typo's message shows them.
         allowed = set(_SECTION_NAMES) | set(_RUN_KEYS) | set(extra_keys)
-        _check_keys(table, allowed, self.path)
+        check_keys(table, allowed, self.path)
         self.add_run_keys(table)
         for section in _SECTION_NAMES:
             if section in table:
-                prefix = _join(self.path, section)
-                self.add_section(section, _table(table[section], prefix))
+                prefix = join(self.path, section)
+                self.add_section(section, as_table(table[section], prefix))
 
     def add_run_keys(self, table: Mapping[str, Any]) -> None:
         for key, kind in _RUN_KEYS.items():
             if key in table:
-                value = _coerce(table[key], kind, _join(self.path, key))
+                value = coerce(table[key], kind, join(self.path, key))
                 self.run[key] = (value, self.path)
 
     def add_section(self, section: str, table: Mapping[str, Any], origin: str = "") -> None:
-        prefix = origin or _join(self.path, section)
-        hints = _field_hints(_section_types()[section])
-        _check_keys(table, set(hints), prefix)
+        prefix = origin or join(self.path, section)
+        hints = field_hints(_section_types()[section])
+        check_keys(table, set(hints), prefix)
         target = self.sections.setdefault(section, {})
         for key, value in table.items():
-            target[key] = (_coerce(value, hints[key], f"{prefix}.{key}"), prefix)
+            target[key] = (coerce(value, hints[key], f"{prefix}.{key}"), prefix)
 
 
 def _resolve(name: str, layers: Sequence[_Layer]) -> ExperimentConfig:
@@ -295,9 +276,9 @@ def _resolve(name: str, layers: Sequence[_Layer]) -> ExperimentConfig:
         run.update(layer.run)
     seed, repetitions = run["seed"][0], run["repetitions"][0]
     if seed < 0:
-        raise ConfigError(_join(run["seed"][1], "seed"), f"an integer >= 0 (got {seed})")
+        raise ConfigError(join(run["seed"][1], "seed"), f"an integer >= 0 (got {seed})")
     if repetitions < 1:
-        where = _join(run["repetitions"][1], "repetitions")
+        where = join(run["repetitions"][1], "repetitions")
         raise ConfigError(where, f"an integer >= 1 (got {repetitions})")
     built: dict[str, Any] = {}
     for section, cls in _section_types().items():
@@ -306,21 +287,8 @@ def _resolve(name: str, layers: Sequence[_Layer]) -> ExperimentConfig:
             merged.update(layer.sections.get(section, {}))
         values = {key: value for key, (value, _) in merged.items()}
         origins = {key: origin for key, (_, origin) in merged.items()}
-        built[section] = _construct(cls, values, origins, f"experiments.{name}.{section}")
+        built[section] = construct(cls, values, origins, f"experiments.{name}.{section}")
     return ExperimentConfig(name=name, seed=seed, repetitions=repetitions, **built)
-
-
-def _construct(
-    cls: type[Any], values: dict[str, Any], origins: Mapping[str, str], fallback: str
-) -> Any:
-    """Instantiate ``cls``; a range error is re-keyed to where its value was written."""
-    try:
-        return cls(**values)
-    except ConfigError as exc:
-        field_name = exc.key.split(".")[0]
-        raise exc.under(origins.get(field_name, fallback)) from None
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(fallback, str(exc)) from None
 
 
 # --- sections and types --------------------------------------------------------------------
@@ -330,13 +298,6 @@ _SECTION_NAMES = ("evolution", "genotype", "body", "simulation", "executor")
 
 def _section_types() -> dict[str, type[Any]]:
     """The settings class of each section, in the order of :data:`_SECTION_NAMES`."""
-    # Imported here so that `import revolt.config` stays light (no PyBullet) for tools that
-    # only read stored configs.
-    from revolt.body import BodyLimits
-    from revolt.evolution import EvolutionSettings
-    from revolt.genotype import GenotypeSettings
-    from revolt.sim import SimSettings
-
     return {
         "evolution": EvolutionSettings,
         "genotype": GenotypeSettings,
@@ -346,108 +307,6 @@ def _section_types() -> dict[str, type[Any]]:
     }
 
 
-def _field_hints(cls: type[Any]) -> dict[str, Any]:
-    hints = typing.get_type_hints(cls)
-    return {f.name: hints[f.name] for f in dataclasses.fields(cls) if f.init}
-
-
-def _check_keys(table: Mapping[str, Any], allowed: set[str], path: str) -> None:
-    for key in table:
-        if key not in allowed:
-            choices = ", ".join(sorted(allowed))
-            raise ConfigError(_join(path, key), f"unknown key; allowed: {choices}")
-
-
-def _table(value: Any, path: str) -> Mapping[str, Any]:
-    if not isinstance(value, Mapping):
-        raise ConfigError(path, f"a table (got {_describe(value)})")
-    return value
-
-
-def _coerce(value: Any, hint: Any, key: str) -> Any:
-    """Check ``value`` against the type ``hint``; return it in the field's own type."""
-    origin = typing.get_origin(hint)
-    if hint is Any:
-        return value
-    if origin is Literal:
-        return _coerce_literal(value, typing.get_args(hint), key)
-    if origin in (typing.Union, types.UnionType):
-        return _coerce_union(value, typing.get_args(hint), key)
-    if origin is tuple:
-        return _coerce_tuple(value, typing.get_args(hint), key)
-    if hint is bool:
-        if isinstance(value, bool):
-            return value
-        raise ConfigError(key, f"true or false (got {_describe(value)})")
-    if hint is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-        raise ConfigError(key, f"an integer (got {_describe(value)})")
-    if hint is float:
-        if isinstance(value, int | float) and not isinstance(value, bool):
-            return float(value)
-        raise ConfigError(key, f"a number (got {_describe(value)})")
-    if hint is str:
-        if isinstance(value, str):
-            return value
-        raise ConfigError(key, f"a string (got {_describe(value)})")
-    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
-        return settings_from_table(hint, _table(value, key), key)
-    # A type the loader has no rule for is passed through for the class to judge.
-    return value
-
-
-def _coerce_literal(value: Any, choices: tuple[Any, ...], key: str) -> Any:
-    for choice in choices:
-        if value == choice and type(value) is type(choice):
-            return value
-    allowed = ", ".join(repr(c) for c in choices)
-    raise ConfigError(key, f"one of {allowed} (got {_describe(value)})")
-
-
-def _coerce_union(value: Any, arms: tuple[Any, ...], key: str) -> Any:
-    if value is None and type(None) in arms:
-        return None
-    errors = []
-    for arm in arms:
-        if arm is type(None):
-            continue
-        try:
-            return _coerce(value, arm, key)
-        except ConfigError as exc:
-            errors.append(exc.problem.split(" (got ")[0])
-    if type(None) in arms:
-        errors.append("absent")
-    raise ConfigError(key, f"{' or '.join(errors)} (got {_describe(value)})")
-
-
-def _coerce_tuple(value: Any, args: tuple[Any, ...], key: str) -> tuple[Any, ...]:
-    if not isinstance(value, list | tuple):
-        raise ConfigError(key, f"an array (got {_describe(value)})")
-    if len(args) == 2 and args[1] is Ellipsis:
-        return tuple(_coerce(item, args[0], f"{key}[{i}]") for i, item in enumerate(value))
-    if args and len(value) != len(args):
-        raise ConfigError(key, f"an array of {len(args)} values (got {len(value)})")
-    if not args:
-        return tuple(value)
-    return tuple(
-        _coerce(item, arg, f"{key}[{i}]")
-        for i, (item, arg) in enumerate(zip(value, args, strict=True))
-    )
-
-
-def _describe(value: Any) -> str:
-    if isinstance(value, bool):
-        return f"boolean {str(value).lower()}"
-    if isinstance(value, Mapping):
-        return "a table"
-    if isinstance(value, str):
-        return repr(value)
-    if isinstance(value, list | tuple):
-        return f"array {list(value)!r}"
-    return f"{type(value).__name__} {value!r}"
-
-
 def _plain(value: Any) -> Any:
     """Tuples to lists, recursively, so a dict compares equal to its JSON round trip."""
     if isinstance(value, dict):
@@ -455,7 +314,3 @@ def _plain(value: Any) -> Any:
     if isinstance(value, list | tuple):
         return [_plain(item) for item in value]
     return value
-
-
-def _join(path: str, key: str) -> str:
-    return f"{path}.{key}" if path else key

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,13 +26,15 @@ from revolt.evolution import (
     evolve,
     repetition_seeds,
 )
-from revolt.executor import Executor
+from revolt.executors import EvalTask, Executor, ExecutorSettings, Outcome, evaluate_tasks
+from revolt.executors import open_executor as _open_executor
 from revolt.genotype import Genotype, LSystemVariation, from_json, to_json
-from revolt.sim import Measures
-from revolt.sim.pool import EvalTask
 from revolt.store import RobotRow, Store, robot_id
+from revolt.versions import platform_info
 
-Robot = Individual[Genotype, Measures]
+Robot = Individual[Genotype, Outcome]
+#: Starts the executor of given settings (a context manager); tests swap it.
+ExecutorFactory = Callable[[ExecutorSettings], Any]
 
 
 @dataclass(frozen=True)
@@ -57,22 +59,33 @@ ProgressCallback = Callable[[Progress], None]
 def run_experiments(
     configs: Sequence[ExperimentConfig],
     store: Store,
-    executor: Executor,
     resume: bool = False,
     on_progress: ProgressCallback | None = None,
+    open_executor: ExecutorFactory = _open_executor,
 ) -> None:
     """Evolve every repetition of every experiment in ``configs`` into ``store``.
 
     Without ``resume`` an experiment already in the store is refused; with it, a stored
     experiment must have been created with the same science config, and each of its runs
-    continues after its last committed generation (finished runs are skipped).
+    continues after its last committed generation (finished runs are skipped). Each
+    experiment is evaluated on its own executor settings; consecutive experiments with the
+    same settings share one executor.
     """
     report = on_progress or (lambda _p: None)
     experiment_ids = [_prepare_experiment(store, config, resume) for config in configs]
-    for config, experiment_id in zip(configs, experiment_ids, strict=True):
-        seeds = repetition_seeds(config.seed, config.repetitions)
-        for repetition, seed in enumerate(seeds):
-            _run_repetition(store, executor, config, experiment_id, repetition, seed, report)
+    with ExitStack() as stack:
+        current: tuple[ExecutorSettings, Executor] | None = None
+        for config, experiment_id in zip(configs, experiment_ids, strict=True):
+            if current is None or current[0] != config.executor:
+                stack.close()
+                current = (config.executor, stack.enter_context(open_executor(config.executor)))
+            seeds = repetition_seeds(config.seed, config.repetitions)
+            for repetition, seed in enumerate(seeds):
+                _run_repetition(store, current[1], config, experiment_id, repetition, seed, report)
+
+
+class ExperimentExists(UsageError):
+    """The experiment is stored already and the caller did not ask to resume it."""
 
 
 def _prepare_experiment(store: Store, config: ExperimentConfig, resume: bool) -> int:
@@ -80,13 +93,13 @@ def _prepare_experiment(store: Store, config: ExperimentConfig, resume: bool) ->
     wanted = config.science_dict()
     stored = store.find_experiment(config.name)
     if stored is None:
-        return store.create_experiment(config.name, config.formulation, wanted, __version__)
+        return store.create_experiment(config, __version__, platform_info())
     if not resume:
-        raise UsageError(
-            f"experiment {config.name!r} already exists in {store.label}; "
-            "use --resume to continue it, or another --db"
+        raise ExperimentExists(
+            f"experiment {config.name!r} already exists in {store.label}; resume it, or "
+            "use another database"
         )
-    differences = _differences(stored.config, wanted)
+    differences = _differences(stored.config.science_dict(), wanted)
     if differences:
         raise ConfigError(
             differences[0],
@@ -166,7 +179,7 @@ def _status_on_exit(store: Store, run_id: int) -> Iterator[None]:
     store.set_run_status(run_id, "finished")
 
 
-def _stored_population(store: Store, run_id: int) -> Population[Genotype, Measures] | None:
+def _stored_population(store: Store, run_id: int) -> Population[Genotype, Outcome] | None:
     """The population of the run's last committed generation, rebuilt from the store."""
     last = store.last_generation(run_id)
     if last is None:
@@ -176,20 +189,20 @@ def _stored_population(store: Store, run_id: int) -> Population[Genotype, Measur
 
 
 def _individual(row: RobotRow) -> Robot:
-    measures = Measures.from_dict({**row.measures, "descriptors": row.descriptors})
-    return Individual(row.id, from_json(row.genotype_json), row.parents, row.born, measures)
+    outcome = Outcome(row.measures, row.descriptors, float(row.extra.get("cpu_s", 0.0)))
+    return Individual(row.id, from_json(row.genotype_json), row.parents, row.born, outcome)
 
 
 def _row(individual: Robot) -> RobotRow:
-    measures = individual.measures.to_dict()
-    descriptors = measures.pop("descriptors")
+    outcome = individual.measures
     return RobotRow(
         id=individual.id,
         genotype_json=to_json(individual.genotype),
         parents=individual.parents,
         born=individual.born,
-        descriptors=descriptors,
-        measures=measures,
+        measures=outcome.measures,
+        descriptors=dict(outcome.body),
+        extra={"cpu_s": outcome.cpu_s},
     )
 
 
@@ -214,7 +227,7 @@ class _Meter:
         elapsed, self.generation_started = now - self.generation_started, now
         return elapsed
 
-    def committed(self, result: GenerationResult[Genotype, Measures]) -> None:
+    def committed(self, result: GenerationResult[Genotype, Outcome]) -> None:
         self.generations_done += 1
         elapsed = time.perf_counter() - self.started
         total = self.config.evolution.generations
@@ -238,23 +251,20 @@ class _Meter:
 
 def _evaluate_map(
     executor: Executor, config: ExperimentConfig, meter: _Meter
-) -> Callable[[list[Genotype]], list[Measures]]:
-    def evaluate_map(genotypes: list[Genotype]) -> list[Measures]:
-        tasks = [
-            EvalTask(to_json(g), config.simulation, config.body, config.genotype.iterations)
-            for g in genotypes
-        ]
-        results = executor.map(tasks)
+) -> Callable[[list[Genotype]], list[Outcome]]:
+    def evaluate_map(genotypes: list[Genotype]) -> list[Outcome]:
+        tasks = [EvalTask.of(config, to_json(g)) for g in genotypes]
+        outcomes = evaluate_tasks(tasks, executor)
         meter.counted(len(tasks))
-        return results
+        return outcomes
 
     return evaluate_map
 
 
 def _committer(
     store: Store, run_id: int, meter: _Meter
-) -> Callable[[GenerationResult[Genotype, Measures]], None]:
-    def commit(result: GenerationResult[Genotype, Measures]) -> None:
+) -> Callable[[GenerationResult[Genotype, Outcome]], None]:
+    def commit(result: GenerationResult[Genotype, Outcome]) -> None:
         store.save_generation(
             run_id,
             result.generation,

@@ -14,24 +14,22 @@ relative tolerance.
 
 from __future__ import annotations
 
-import importlib.metadata
 import json
 import math
-import platform
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from revolt.config import DEFAULT_PROFILE, ExperimentConfig, load_config
-from revolt.errors import UsageError
-from revolt.executor import open_executor
+from revolt.errors import ConfigError, UsageError
 from revolt.experiment import run_experiments
+from revolt.measures import quartiles, valid_mask
 from revolt.store import open_store
+from revolt.versions import platform_differences, platform_info
 
 __all__ = [
     "DEFAULT_TOLERANCE",
@@ -39,11 +37,11 @@ __all__ = [
     "Comparison",
     "Drift",
     "Golden",
+    "GoldenMismatch",
     "check_configs",
     "check_tolerance",
     "compare",
     "load_golden",
-    "platform_info",
     "run_summaries",
     "save_golden",
     "summarise",
@@ -55,11 +53,14 @@ GOLDEN_FORMAT = 1
 DEFAULT_TOLERANCE = 1e-6
 
 _MEASURES = ("speed", "remaining_charge")
-_STATISTICS = (("min", 0), ("q1", 25), ("median", 50), ("q3", 75), ("max", 100))
 _KEY = ("experiment", "repetition", "generation")
 
 Key = tuple[str, int, int]
 Values = dict[str, float | None]
+
+
+class GoldenMismatch(UsageError):
+    """The golden file is missing or was recorded with another config: record it again."""
 
 
 @dataclass(frozen=True)
@@ -116,17 +117,6 @@ class Comparison:
         return bool(self.drifts)
 
 
-def platform_info() -> dict[str, str]:
-    """What decides whether floating-point results can be expected to be bit-identical."""
-    return {
-        "machine": platform.machine(),
-        "system": platform.system(),
-        "python": platform.python_version(),
-        "numpy": importlib.metadata.version("numpy"),
-        "pybullet": importlib.metadata.version("pybullet"),
-    }
-
-
 def run_summaries(
     config_path: str | Path, profile: str = DEFAULT_PROFILE, workers: int | None = None
 ) -> Golden:
@@ -136,8 +126,7 @@ def run_summaries(
         tempfile.TemporaryDirectory(prefix="revolt-regress-") as folder,
         open_store(Path(folder) / "regress.db") as store,
     ):
-        with open_executor(configs[0].executor) as executor:
-            run_experiments(configs, store, executor)
+        run_experiments(configs, store)
         summaries = summarise(store.population_frame(), store.generation_frame())
     return Golden(platform_info(), _science(configs), summaries)
 
@@ -153,10 +142,7 @@ def check_configs(golden: Golden, config_path: str | Path, profile: str = DEFAUL
     else:
         changed = [n for n in sorted(current) if current[n] != golden.configs[n]]
         problem = f"the settings of {', '.join(changed)} differ"
-    raise UsageError(
-        f"the golden file was recorded with another config: {problem}; "
-        "rerun with --update to record this one"
-    )
+    raise GoldenMismatch(f"the golden file was recorded with another config: {problem}")
 
 
 def summarise(population: pd.DataFrame, generations: pd.DataFrame) -> dict[Key, Values]:
@@ -171,7 +157,7 @@ def summarise(population: pd.DataFrame, generations: pd.DataFrame) -> dict[Key, 
         summaries[_key(row[:3])] = {"hypervolume": _number(row[3])}
     for group, members in population.groupby(list(_KEY)):
         values = summaries.setdefault(_key(group), {"hypervolume": None})
-        values.update(_member_statistics(members[members["valid"]]))
+        values.update(_member_statistics(members[valid_mask(members)]))
     return summaries
 
 
@@ -179,21 +165,15 @@ def _member_statistics(valid: pd.DataFrame) -> Values:
     """The valid count and the min, quartiles and max of each measure."""
     values: Values = {"valid": float(len(valid))}
     for measure in _MEASURES:
-        data = valid[measure].to_numpy(dtype=np.float64)
-        data = data[np.isfinite(data)]
-        for label, q in _STATISTICS:
-            values[f"{measure}_{label}"] = float(np.percentile(data, q)) if data.size else None
+        for label, value in quartiles(valid[measure]).items():
+            values[f"{measure}_{label}"] = value
     return values
 
 
 def compare(golden: Golden, current: Golden, tolerance: float = DEFAULT_TOLERANCE) -> Comparison:
     """Every value of ``current`` against ``golden``: exact on the same platform."""
     check_tolerance(tolerance)
-    differences = [
-        f"{name} {golden.platform.get(name, '?')} -> {value}"
-        for name, value in current.platform.items()
-        if golden.platform.get(name) != value
-    ]
+    differences = platform_differences(golden.platform, current.platform)
     allowed = tolerance if differences else 0.0
     drifts: list[Drift] = []
     compared = 0
@@ -214,14 +194,14 @@ def compare(golden: Golden, current: Golden, tolerance: float = DEFAULT_TOLERANC
 def check_tolerance(tolerance: float) -> None:
     """Refuse a negative (or NaN) relative tolerance."""
     if not tolerance >= 0:
-        raise UsageError(f"--tolerance must be a relative tolerance >= 0 (got {tolerance})")
+        raise ConfigError("tolerance", f"a relative tolerance >= 0 (got {tolerance})")
 
 
 def load_golden(path: str | Path) -> Golden:
     """Read a golden file; a missing or malformed one is a one-line :class:`UsageError`."""
     path = Path(path)
     if not path.is_file():
-        raise UsageError(f"no golden file at {path}; create it with --update")
+        raise GoldenMismatch(f"no golden file at {path}")
     try:
         document = json.loads(path.read_text(encoding="utf-8"))
         if document.get("format") != GOLDEN_FORMAT:

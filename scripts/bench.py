@@ -2,11 +2,11 @@
 
 For three fixed robots (core + 1 joint, a 10-joint snake, the largest body the paper's
 limits allow: 10 joints and 20 bricks) it compares the wall time of a full
-``revolt.sim.evaluate`` call (develop, URDF, reset, load, battery, measures, checks)
+evaluation (develop, URDF, reset, load, battery, measures, checks)
 with the floor: a bare PyBullet loop that steps the same loaded robot for the same number
 of steps and sends it the same servo commands, and nothing else. Both runs produce the
 same trajectory, which the script checks. Then it times a batch of seeded random robots
-on an :class:`revolt.sim.EvaluationPool` of 1 and of 2 workers, and watches a worker's
+on an :class:`revolt.executors.EvaluationPool` of 1 and of 2 workers, and watches a worker's
 memory over many evaluations.
 
 Targets: overhead ratio <= 1.10, pool speed-up >= 1.85 on 2 cores. The last line printed
@@ -30,8 +30,10 @@ import numpy as np
 import pybullet as pb
 
 from revolt.body import BodyLimits, Robot, develop, to_urdf
+from revolt.executors import EvalTask, EvaluationPool
 from revolt.genotype import Genotype, GenotypeSettings, Symbol, from_json, random_genotype, to_json
-from revolt.sim import EvalTask, EvaluationPool, SimSettings, evaluate, get_world
+from revolt.sim import Job, SimSettings, simulate
+from revolt.sim.pybullet_engine import get_world
 
 LIMITS = BodyLimits()
 
@@ -73,7 +75,7 @@ def fixed_robots() -> dict[str, str]:
     }
     expected = {"small": (1, 0), "snake": (10, 0), "largest": (10, 20)}
     for name, text in robots.items():
-        body = develop(from_json(text), LIMITS).body
+        body = develop(from_json(text), LIMITS, 3).body
         if (body.joints, body.bricks) != expected[name]:
             sys.exit(f"bench: robot {name} has {body.joints} joints and {body.bricks} bricks")
     return robots
@@ -113,11 +115,12 @@ def overhead(robots: dict[str, str], settings: SimSettings, repeats: int) -> dic
     """Best-of-``repeats`` times of revolt and of the floor for each robot."""
     rows: dict[str, Any] = {}
     for name, text in robots.items():
-        robot = develop(from_json(text), LIMITS)
+        robot = develop(from_json(text), LIMITS, 3)
         revolt_best = floor_best = float("inf")
         for _ in range(repeats):
             started = time.perf_counter()
-            measures = evaluate(text, settings, LIMITS)
+            task = EvalTask(text, GenotypeSettings(), LIMITS, settings)
+            measures = simulate(task.job(task.develop()))
             revolt_best = min(revolt_best, time.perf_counter() - started)
             steps = round(measures.lifetime / settings.timestep)
             floor_s, pose = floor_run(robot, settings, steps)
@@ -135,13 +138,14 @@ def overhead(robots: dict[str, str], settings: SimSettings, repeats: int) -> dic
     return rows
 
 
-def random_tasks(count: int, settings: SimSettings) -> list[EvalTask]:
+def random_tasks(count: int, settings: SimSettings) -> list[Job]:
     rng = np.random.default_rng(2021)
     genotypes = [random_genotype(rng, GenotypeSettings()) for _ in range(count)]
-    return [EvalTask(to_json(g), settings, LIMITS) for g in genotypes]
+    tasks = [EvalTask(to_json(g), GenotypeSettings(), LIMITS, settings) for g in genotypes]
+    return [task.job(task.develop()) for task in tasks]
 
 
-def pool_times(tasks: list[EvalTask], repeats: int) -> dict[int, float]:
+def pool_times(tasks: list[Job], repeats: int) -> dict[int, float]:
     """Best wall time of one batch on 1 and on 2 workers (start-up excluded)."""
     best: dict[int, float] = {}
     for workers in (1, 2):

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
 
 from revolt.body import BodyLimits, descriptors, develop
-from revolt.config import load_config
+from revolt.config import ExperimentConfig, load_config
 from revolt.genotype import GenotypeSettings, random_genotype, to_json
+from revolt.measures import Measures
 from revolt.store import RobotRow, Store, open_store, robot_id
 
 REPO = Path(__file__).resolve().parents[1]
@@ -36,7 +37,7 @@ def _make_rows(
     rows = []
     for index in range(count):
         genotype = random_genotype(rng, settings)
-        body = develop(genotype, limits).body
+        body = develop(genotype, limits, 3).body
         parents = tuple(rng.choice(list(parent_pool), size=2)) if parent_pool else ()
         speed = float(rng.uniform(0.0, 12.0)) / 3.0
         energy = float(rng.uniform(0.0, 10.0))
@@ -47,18 +48,18 @@ def _make_rows(
                 parents=tuple(str(p) for p in parents),
                 born=generation,
                 descriptors=descriptors(body),
-                measures={
-                    "speed": speed,
-                    "remaining_charge": 10.0 - energy,
-                    "energy": energy,
+                measures=Measures(
+                    speed=speed,
+                    remaining_charge=10.0 - energy,
+                    energy=energy,
                     # A balance that is NaN (a failed run) or subnormal must survive too.
-                    "balance": float("nan") if index == 1 else float(rng.uniform(0.5, 1.0)),
-                    "lifetime": 5e-324 if index == 2 else float(rng.uniform(0.0, 2.0)),
-                    "depleted": bool(energy > 9.0),
-                    "valid": index != 1,
-                    "failure": "core left the ground" if index == 1 else None,
-                    "final_pose": [float(v) for v in rng.normal(size=7)],  # position + quaternion
-                },
+                    balance=float("nan") if index == 1 else float(rng.uniform(0.5, 1.0)),
+                    lifetime=5e-324 if index == 2 else float(rng.uniform(0.0, 2.0)),
+                    depleted=bool(energy > 9.0),
+                    valid=index != 1,
+                    failure="core left the ground" if index == 1 else None,
+                    final_pose=tuple(float(v) for v in rng.normal(size=7)),  # type: ignore[arg-type]
+                ),
             )
         )
     return rows
@@ -81,17 +82,18 @@ def _fill_run(
         parents = [row.id for row in population]
         born = _make_rows(rng, experiment, repetition, generation, mu, parents)
         pool = population + born
-        population = sorted(pool, key=lambda row: -row.measures["speed"])[:mu]
+        population = sorted(pool, key=lambda row: -row.measures.speed)[:mu]
         members = [row.id for row in population]
-        stats = {"median_speed": float(np.median([r.measures["speed"] for r in population]))}
+        stats = {"median_speed": float(np.median([r.measures.speed for r in population]))}
         store.save_generation(run_id, generation, born, members, 0.1 * generation, stats, 0.5, mu)
         history.append(members)
     return history
 
 
-def _tiny_config(name: str) -> dict[str, Any]:
-    """The stored (science) config of an experiment under the ``tiny`` profile."""
-    return load_config(EXPERIMENTS_TOML, "tiny", [name])[0].science_dict()
+def _tiny_config(name: str, stored_as: str | None = None) -> ExperimentConfig:
+    """An experiment's config under the ``tiny`` profile, optionally under another name."""
+    config = load_config(EXPERIMENTS_TOML, "tiny", [name])[0]
+    return config if stored_as is None else dataclasses.replace(config, name=stored_as)
 
 
 @pytest.fixture
@@ -104,8 +106,8 @@ def db_path(tmp_path: Path) -> Path:
 def filled_db(db_path: Path) -> Path:
     """Two experiments (baseline, battery) of two repetitions, three generations of four."""
     with open_store(db_path) as store:
-        for name, formulation in (("baseline", "speed"), ("battery", "nsga2")):
-            experiment = store.create_experiment(name, formulation, _tiny_config(name), "0.1.0")
+        for name in ("baseline", "battery"):
+            experiment = store.create_experiment(_tiny_config(name), "0.1.0")
             for repetition in range(2):
                 run = store.create_run(experiment, repetition, seed=100 + repetition)
                 _fill_run(store, run, name, repetition, 3, 4, seed=repetition)
@@ -126,6 +128,6 @@ def fill_run() -> Callable[..., list[list[str]]]:
 
 
 @pytest.fixture
-def tiny_config() -> Callable[[str], dict[str, Any]]:
-    """``tiny_config(name)``: an experiment's stored config under the ``tiny`` profile."""
+def tiny_config() -> Callable[..., ExperimentConfig]:
+    """``tiny_config(name, stored_as=None)``: an experiment's config under ``tiny``."""
     return _tiny_config

@@ -26,6 +26,7 @@ from revolt.analysis import (
     to_markdown,
     welch_test,
 )
+from revolt.config import ExperimentConfig
 from revolt.errors import UsageError
 from revolt.evolution import hypervolume_2d
 from revolt.genotype import GenotypeSettings, random_genotype, to_json
@@ -88,8 +89,10 @@ def synthetic_data(seed: int = 5, **kwargs: int) -> AnalysisData:
     rng = np.random.default_rng(seed + 100)
     genotypes = {rid: to_json(random_genotype(rng, settings)) for rid in population["robot_id"]}
     configs = {
-        name: {"seed": 2021, "body": {"max_joints": 10, "max_bricks": 20}, "genotype": {}}
-        for name in EXPERIMENTS
+        name: ExperimentConfig.from_dict(
+            {"name": name, "seed": 2021, "evolution": {"formulation": formulation}}
+        )
+        for name, formulation in EXPERIMENTS.items()
     }
     return AnalysisData(
         population,

@@ -15,34 +15,36 @@ from test_analysis import EXPERIMENTS, synthetic_generations, synthetic_populati
 
 from revolt.analysis import TableOptions, load_analysis, make_figure, make_table
 from revolt.body import BodyLimits, develop
+from revolt.config import ExperimentConfig
 from revolt.errors import UsageError
 from revolt.genotype import GenotypeSettings, from_json, random_genotype, to_json
+from revolt.measures import Measures
 from revolt.store import RobotRow, open_store
 
 
-def _config(name: str, formulation: str) -> dict[str, Any]:
-    return {
-        "name": name,
-        "seed": 2021,
-        "evolution": {"formulation": formulation, "generations": 4},
-        # Different limits per experiment show that bodies are rebuilt with their own.
-        "body": {"max_joints": 10 if formulation == "speed" else 2, "max_bricks": 20},
-        "genotype": {"iterations": 3},
-    }
+def _config(name: str, formulation: str) -> ExperimentConfig:
+    return ExperimentConfig.from_dict(
+        {
+            "name": name,
+            "seed": 2021,
+            "evolution": {"formulation": formulation, "generations": 4},
+            # Different limits per experiment show that bodies are rebuilt with their own.
+            "body": {"max_joints": 10 if formulation == "speed" else 2, "max_bricks": 20},
+            "genotype": {"iterations": 3},
+        }
+    )
 
 
-def _measures(row: Mapping[str, Any]) -> dict[str, Any]:
-    return {
-        "speed": float(row["speed"]),
-        "remaining_charge": float(row["remaining_charge"]),
-        "energy": float(row["energy"]),
-        "balance": float(row["balance"]),
-        "lifetime": float(row["lifetime"]),
-        "depleted": bool(row["depleted"]),
-        "valid": bool(row["valid"]),
-        "failure": None,
-        "final_pose": [0.0, 0.0, 0.0],
-    }
+def _measures(row: Mapping[str, Any]) -> Measures:
+    return Measures(
+        speed=float(row["speed"]),
+        remaining_charge=float(row["remaining_charge"]),
+        energy=float(row["energy"]),
+        balance=float(row["balance"]),
+        lifetime=float(row["lifetime"]),
+        depleted=bool(row["depleted"]),
+        valid=bool(row["valid"]),
+    )
 
 
 def fill_database(
@@ -62,7 +64,7 @@ def fill_database(
     genotypes: dict[str, str] = {}
     with open_store(path) as store:
         for name, formulation in experiments.items():
-            exp_id = store.create_experiment(name, formulation, _config(name, formulation), "test")
+            exp_id = store.create_experiment(_config(name, formulation), "test")
             rows = population[population["experiment"] == name]
             for rep, run_rows in rows.groupby("repetition", sort=True):
                 run_id = store.create_run(exp_id, int(rep), 100 + int(rep))
@@ -161,12 +163,12 @@ def test_bodies_are_rebuilt_from_stored_genotypes(database: Path) -> None:
     assert len(drawn) == len(result.data) > 0
     limits = {"baseline": BodyLimits(10, 20), "battery": BodyLimits(2, 20)}
     for ax, robot in zip(drawn, result.data.itertuples(), strict=True):
-        body = develop(from_json(stored[robot.robot_id]), limits[robot.experiment]).body
+        body = develop(from_json(stored[robot.robot_id]), limits[robot.experiment], 3).body
         assert len(ax.patches) == len(body.modules)
         assert body.joints <= limits[robot.experiment].max_joints
     # The check above only means something if the limits change some drawn body.
     battery = result.data[result.data["experiment"] == "battery"]["robot_id"]
-    assert any(develop(from_json(stored[rid])).body.joints > 2 for rid in battery)
+    assert any(develop(from_json(stored[rid]), BodyLimits(), 3).body.joints > 2 for rid in battery)
 
 
 def test_asking_for_a_missing_experiment_names_it(database: Path) -> None:
@@ -184,7 +186,7 @@ def test_an_experiment_without_generations_is_named(tmp_path: Path) -> None:
     path = tmp_path / "results.db"
     fill_database(path, battery, synthetic_generations(battery), {"battery": "nsga2"})
     with open_store(path) as store:
-        store.create_experiment("baseline", "speed", _config("baseline", "speed"), "test")
+        store.create_experiment(_config("baseline", "speed"), "test")
     with open_store(path, create=False) as store:
         with pytest.raises(UsageError, match="experiment baseline has no stored generation"):
             load_analysis(store, ["baseline"])

@@ -71,7 +71,7 @@ def test_table_shows_stored_and_replayed_side_by_side(evolved_db: Path, mover: s
         assert key in result.output
     # Full precision, twice on the line: stored and replayed.
     speed_line = next(line for line in result.output.splitlines() if " speed " in line)
-    assert speed_line.count(repr(stored["speed"])) == 2
+    assert speed_line.count(repr(stored.speed)) == 2
     assert " NO " not in result.output
 
 

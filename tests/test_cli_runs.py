@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+from collections.abc import Callable
 from pathlib import Path
 
 from click.testing import CliRunner
@@ -10,6 +11,7 @@ from rich.console import Console
 
 from revolt.cli import cli
 from revolt.cli.runs import render_table
+from revolt.config import ExperimentConfig
 from revolt.store import open_store
 
 
@@ -82,10 +84,12 @@ def test_help_has_an_example() -> None:
     assert result.exit_code == 0 and "Example: revolt runs" in result.output
 
 
-def test_names_with_brackets_are_shown_as_written(db_path: Path) -> None:
+def test_names_with_brackets_are_shown_as_written(
+    db_path: Path, tiny_config: Callable[..., ExperimentConfig]
+) -> None:
     with open_store(db_path) as store:
-        store.create_experiment("speed[fast]", "speed", {}, "0.1.0")
-        store.create_experiment("odd[/b]", "speed", {}, "0.1.0")
+        store.create_experiment(tiny_config("baseline", stored_as="speed[fast]"), "0.1.0")
+        store.create_experiment(tiny_config("baseline", stored_as="odd[/b]"), "0.1.0")
         overview = store.runs_overview()
     out = io.StringIO()
     render_table(overview, Console(file=out, width=160, force_terminal=True, color_system=None))

@@ -12,8 +12,9 @@ from revolt.body import BodyLimits, develop
 from revolt.cli import cli
 from revolt.cli.sample import sample_genotype
 from revolt.config import load_config
-from revolt.genotype import to_json
-from revolt.sim import Measures, SimSettings, evaluate
+from revolt.executors import EvalTask
+from revolt.genotype import GenotypeSettings, to_json
+from revolt.sim import Measures, SimSettings, simulate
 
 
 def run(*args: str) -> tuple[int, str]:
@@ -27,10 +28,13 @@ def test_json_measures_match_the_library() -> None:
     report = json.loads(output)
     for key in ("speed", "remaining_charge", "energy", "balance", "lifetime", "joints"):
         assert key in report
-    expected = evaluate(to_json(sample_genotype(3)), SimSettings(duration=2.0), BodyLimits())
+    task = EvalTask(
+        to_json(sample_genotype(3)), GenotypeSettings(), BodyLimits(), SimSettings(duration=2.0)
+    )
+    expected = simulate(task.job(task.develop()))
     fields = {k: v for k, v in report.items() if k in Measures.__dataclass_fields__}
-    assert Measures.from_dict({**fields, "descriptors": expected.descriptors}) == expected
-    assert report["joints"] == develop(sample_genotype(3)).body.joints
+    assert Measures.from_dict(fields) == expected
+    assert report["joints"] == develop(sample_genotype(3), BodyLimits(), 3).body.joints
     assert report["lifetime"] == 2.0
     assert report["energy"] + report["remaining_charge"] == pytest.approx(SimSettings().capacity)
 
@@ -51,7 +55,7 @@ def test_without_evaluate_there_are_no_measures() -> None:
 def test_bad_durations_are_one_line_usage_errors() -> None:
     code, output = run("--seed", "3", "--evaluate", "--duration", "-1")
     assert code == 2
-    assert output.strip() == "Error: duration: must be a number in (0, 3600] s (got -1.0)"
+    assert output.strip() == "Error: --duration: must be a number in (0, 3600] s (got -1.0)"
     code, output = run("--seed", "3", "--duration", "5")
     assert code == 2
     assert output.strip() == "Error: --duration only applies with --evaluate"
@@ -71,10 +75,12 @@ def test_settings_can_come_from_an_experiment_of_the_config() -> None:
     report = json.loads(output)
     config = load_config(config_path, "tiny", ["battery"])[0]
     genotype = sample_genotype(5, config.genotype)
-    expected = evaluate(to_json(genotype), config.simulation, config.body)
+    task = EvalTask.of(config, to_json(genotype))
+    robot = task.develop()
+    expected = simulate(task.job(robot))
     # tiny: 2 s runs, at most 4 joints, the calibrated capacity
     assert report["lifetime"] == expected.lifetime <= 2.0
-    assert report["joints"] == expected.descriptors["joints"] <= 4
+    assert report["joints"] == robot.body.joints <= 4
     assert report["energy"] + report["remaining_charge"] == pytest.approx(26.8)
     assert report["speed"] == expected.speed
     code, output = run("--seed", "5", "--config", "missing.toml")

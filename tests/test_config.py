@@ -10,11 +10,13 @@ from typing import Literal
 import pytest
 
 from revolt.body import BodyLimits
-from revolt.config import ExecutorSettings, ExperimentConfig, load_config, settings_from_table
+from revolt.config import ExperimentConfig, load_config
 from revolt.errors import ConfigError
 from revolt.evolution import EvolutionSettings
+from revolt.executors import ExecutorSettings
 from revolt.genotype import GenotypeSettings
 from revolt.sim import SimSettings
+from revolt.typecheck import settings_from_table
 
 EXPERIMENTS_TOML = Path(__file__).resolve().parents[1] / "experiments.toml"
 

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
+import pandas as pd
 import pytest
 
 from revolt.errors import ConfigError, RevoltError
+from revolt.measures import is_valid, valid_mask
 from revolt.sim import Measures, SimSettings, balance, exploit, failed, speed_cm_s
 
 
@@ -42,11 +45,21 @@ def test_exploit_catches_nan_flight_and_speed() -> None:
 
 
 def test_failed_measures_carry_worst_objectives() -> None:
-    m = failed("exploit: core moving at 9 m/s", 10.0, lifetime=2.5, descriptors={"joints": 3})
+    m = failed("exploit: core moving at 9 m/s", 10.0, lifetime=2.5)
     assert (m.valid, m.speed, m.remaining_charge, m.energy, m.balance) == (False, 0, 0, 10.0, 0)
     assert m.failure == "exploit: core moving at 9 m/s"
     assert m.lifetime == 2.5
-    assert m.joints == 3
+    assert not is_valid(m)
+
+
+def test_validity_is_one_rule_for_measures_and_frames() -> None:
+    good = Measures(1.0, 2.0, 3.0, 0.9, 60.0, False)
+    rows = [good, failed("crash", 10.0), dataclasses.replace(good, speed=math.nan)]
+    assert [is_valid(m) for m in rows] == [True, False, False]
+    assert valid_mask(rows).tolist() == [True, False, False]
+    frame = pd.DataFrame([m.to_dict() for m in rows])
+    assert valid_mask(frame).tolist() == [True, False, False]
+    assert valid_mask([]).tolist() == []
 
 
 def test_measures_round_trip_exactly_through_json() -> None:
@@ -58,7 +71,6 @@ def test_measures_round_trip_exactly_through_json() -> None:
         lifetime=59.995,
         depleted=True,
         final_pose=(0.1, -2.0 / 7.0, 0.0275, 0.0, 0.0, math.sin(0.3), math.cos(0.3)),
-        descriptors={"joints": 10.0, "symmetry": 1.0 / 3.0},
     )
     back = Measures.from_dict(json.loads(json.dumps(m.to_dict())))
     assert back == m

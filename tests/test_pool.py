@@ -11,54 +11,67 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from revolt.body import BodyLimits
+from revolt.body import BodyLimits, descriptors
+from revolt.brain import Brain
 from revolt.errors import ConfigError
+from revolt.executors import EvalTask, EvaluationPool, OnResult, evaluate_tasks, simulate_job
 from revolt.genotype import GenotypeSettings, random_genotype, to_json
-from revolt.sim import EvalTask, EvaluationPool, Measures, SimSettings, evaluate_task
+from revolt.sim import Job, Measures, SimSettings
 
 SETTINGS = SimSettings(duration=1.0)
 LIMITS = BodyLimits()
 
 
-def task(seed: int) -> EvalTask:
+def eval_task(seed: int) -> EvalTask:
     genotype = random_genotype(np.random.default_rng(seed), GenotypeSettings())
-    return EvalTask(to_json(genotype), SETTINGS, LIMITS)
+    return EvalTask(to_json(genotype), GenotypeSettings(), LIMITS, SETTINGS)
 
 
-def marked(marker: str) -> EvalTask:
-    """A task whose genotype text tells the injected functions below what to do."""
-    return EvalTask(marker, SETTINGS, LIMITS)
+def task(seed: int) -> Job:
+    """The simulation job of a random robot."""
+    evaluation = eval_task(seed)
+    return evaluation.job(evaluation.develop())
+
+
+def marked(marker: str) -> Job:
+    """A job whose URDF text tells the injected functions below what to do."""
+    return Job(marker, Brain(), SETTINGS)
+
+
+def run(pool: EvaluationPool, jobs: list[Job], on_result: OnResult | None = None) -> list[Measures]:
+    """The measures of a batch (the CPU seconds beside them differ from run to run)."""
+    return [answer.measures for answer in pool.map(jobs, on_result)]
 
 
 # Injected worker functions: module-level so that spawned workers can unpickle them.
-def crashing(t: EvalTask) -> Measures:
-    if t.genotype_json == "crash":
+def crashing(job: Job) -> Measures:
+    if job.urdf == "crash":
         os._exit(3)
-    if t.genotype_json.startswith("crash-once:"):
-        flag = Path(t.genotype_json.split(":", 1)[1])
+    if job.urdf.startswith("crash-once:"):
+        flag = Path(job.urdf.split(":", 1)[1])
         if not flag.exists():
             flag.write_text("crashed")
             os._exit(4)
-        return evaluate_task(task(1))
-    return evaluate_task(t)
+        return simulate_job(task(1))
+    return simulate_job(job)
 
 
-def hanging(t: EvalTask) -> Measures:
-    if t.genotype_json == "hang":
+def hanging(job: Job) -> Measures:
+    if job.urdf == "hang":
         time.sleep(3600)
-    return evaluate_task(t)
+    return simulate_job(job)
 
 
-def raising(t: EvalTask) -> Measures:
-    if t.genotype_json == "raise":
+def raising(job: Job) -> Measures:
+    if job.urdf == "raise":
         raise ValueError("no such robot")
-    return evaluate_task(t)
+    return simulate_job(job)
 
 
 @pytest.fixture(scope="module")
 def expected() -> dict[int, Measures]:
     """Measures of a few robots computed in this process (no worker)."""
-    return {seed: evaluate_task(task(seed)) for seed in (1, 2, 3, 4)}
+    return {seed: simulate_job(task(seed)) for seed in (1, 2, 3, 4)}
 
 
 def test_results_are_identical_across_processes_and_orders(
@@ -66,8 +79,8 @@ def test_results_are_identical_across_processes_and_orders(
 ) -> None:
     seeds = [1, 2, 3, 4]
     with EvaluationPool(workers=2) as pool:
-        forward = pool.map([task(s) for s in seeds])
-        backward = pool.map([task(s) for s in reversed(seeds)])
+        forward = run(pool, [task(s) for s in seeds])
+        backward = run(pool, [task(s) for s in reversed(seeds)])
     assert forward == [expected[s] for s in seeds]
     assert backward == [expected[s] for s in reversed(seeds)]
     assert len({m.speed for m in forward}) == 4  # four different robots, in input order
@@ -76,7 +89,7 @@ def test_results_are_identical_across_processes_and_orders(
 def test_in_process_pool_gives_the_same_results(expected: dict[int, Measures]) -> None:
     seen: list[int] = []
     pool = EvaluationPool(workers=0)
-    results = pool.map([task(2), task(1)], on_result=lambda i, m: seen.append(i))
+    results = run(pool, [task(2), task(1)], lambda i, m: seen.append(i))
     assert results == [expected[2], expected[1]]
     assert seen == [0, 1]
 
@@ -86,8 +99,8 @@ def test_a_crashing_evaluation_is_retried_then_recorded_as_failed(
 ) -> None:
     seen: list[int] = []
     with EvaluationPool(workers=2, evaluate_fn=crashing) as pool:
-        results = pool.map(
-            [task(1), marked("crash"), task(2), task(3)], on_result=lambda i, m: seen.append(i)
+        results = run(
+            pool, [task(1), marked("crash"), task(2), task(3)], lambda i, m: seen.append(i)
         )
         assert results[0] == expected[1]
         assert results[2:] == [expected[2], expected[3]]
@@ -98,7 +111,7 @@ def test_a_crashing_evaluation_is_retried_then_recorded_as_failed(
         assert sorted(seen) == [0, 1, 2, 3]
         # The replaced workers serve the next batch.
         assert len(pool.worker_pids()) == 2
-        assert pool.map([task(4)]) == [expected[4]]
+        assert run(pool, [task(4)]) == [expected[4]]
 
 
 def test_a_crash_that_does_not_repeat_is_recovered_by_the_retry(
@@ -106,7 +119,7 @@ def test_a_crash_that_does_not_repeat_is_recovered_by_the_retry(
 ) -> None:
     flag = tmp_path / "crashed-once"
     with EvaluationPool(workers=1, evaluate_fn=crashing) as pool:
-        results = pool.map([marked(f"crash-once:{flag}"), task(2)])
+        results = run(pool, [marked(f"crash-once:{flag}"), task(2)])
     assert flag.exists()
     assert results == [expected[1], expected[2]]
 
@@ -115,9 +128,9 @@ def test_a_hanging_evaluation_times_out_and_the_batch_completes(
     expected: dict[int, Measures],
 ) -> None:
     with EvaluationPool(workers=2, timeout=1.0, evaluate_fn=hanging) as pool:
-        results = pool.map([marked("hang"), task(1), task(2)])
+        results = run(pool, [marked("hang"), task(1), task(2)])
         # The hung workers were killed and replaced: the pool still works.
-        assert pool.map([task(3)]) == [expected[3]]
+        assert run(pool, [task(3)]) == [expected[3]]
     assert results[1:] == [expected[1], expected[2]]
     assert not results[0].valid
     assert results[0].failure == "timed out after 1 s, retried 1x"
@@ -139,14 +152,14 @@ def test_a_worker_that_dies_while_idle_is_replaced_without_losing_a_task(
 ) -> None:
     with EvaluationPool(workers=1) as pool:
 
-        def kill_the_worker(index: int, _: Measures) -> None:
+        def kill_the_worker(index: int, _: object) -> None:
             # Right after the first result, before the next task is sent to it.
             if index == 0:
                 (pid,) = pool.worker_pids()
                 os.kill(pid, signal.SIGKILL)
                 wait_until_dead(pid)
 
-        results = pool.map([task(1), task(2), task(3)], on_result=kill_the_worker)
+        results = run(pool, [task(1), task(2), task(3)], kill_the_worker)
         assert len(pool.worker_pids()) == 1
     # The task sent to the dead worker never ran: it is evaluated, not marked failed.
     assert results == [expected[1], expected[2], expected[3]]
@@ -157,16 +170,16 @@ def test_an_exception_becomes_a_failed_result_without_killing_the_worker(
 ) -> None:
     with EvaluationPool(workers=1, evaluate_fn=raising) as pool:
         pids = pool.worker_pids()
-        results = pool.map([marked("raise"), task(3)])
+        results = run(pool, [marked("raise"), task(3)])
         assert pool.worker_pids() == pids
     assert results[0].failure == "error: ValueError: no such robot"
     assert results[1] == expected[3]
 
 
-def test_a_malformed_genotype_fails_cleanly_in_process() -> None:
-    (m,) = EvaluationPool(workers=0).map([marked("{not json")])
+def test_a_malformed_urdf_fails_cleanly_in_process() -> None:
+    (m,) = run(EvaluationPool(workers=0), [marked("<robot")])
     assert not m.valid
-    assert m.failure is not None and m.failure.startswith("error: UsageError: genotype")
+    assert m.failure is not None and m.failure.startswith("error: RevoltError: PyBullet could")
 
 
 @pytest.mark.parametrize(
@@ -186,17 +199,20 @@ def test_bad_pool_settings_name_the_field(workers: int, timeout: float | None, k
     assert info.value.key == key
 
 
-def always_crashing(t: EvalTask) -> Measures:
+def always_crashing(job: Job) -> Measures:
     os._exit(5)
 
 
 def test_a_failed_robot_keeps_its_body_descriptors() -> None:
-    real = task(3)
+    real = eval_task(3)
+    unreadable_task = EvalTask("not a genotype", GenotypeSettings(), LIMITS, SETTINGS)
     with EvaluationPool(workers=1, timeout=30.0, evaluate_fn=always_crashing) as pool:
-        crashed, unreadable = pool.map([real, marked("not a genotype")])
-    assert not crashed.valid and crashed.failure is not None
-    assert crashed.failure.endswith("retried 1x")
+        crashed, unreadable = evaluate_tasks([real, unreadable_task], pool)
+    assert not crashed.valid and crashed.measures.failure is not None
+    assert crashed.measures.failure.endswith("retried 1x")
     # the body is known even though its simulation failed: analysis counts its joints
-    assert crashed.descriptors == evaluate_task(real).descriptors
-    assert crashed.descriptors["joints"] >= 0
-    assert not unreadable.valid and unreadable.descriptors == {}
+    assert crashed.body == descriptors(real.develop().body)
+    assert crashed.body["joints"] >= 0
+    # a genotype that cannot develop never reaches a worker, and has no body
+    assert not unreadable.valid and unreadable.body == {}
+    assert str(unreadable.measures.failure).startswith("error: UsageError: genotype")

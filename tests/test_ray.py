@@ -19,12 +19,13 @@ import pytest
 from click.testing import CliRunner
 
 from revolt.body import BodyLimits
+from revolt.brain import Brain
 from revolt.cli import cli
-from revolt.config import ExecutorSettings
 from revolt.errors import ConfigError, UsageError
+from revolt.executors import EvalTask, ExecutorSettings, simulate_job
+from revolt.executors.ray_cluster import RayExecutor
 from revolt.genotype import GenotypeSettings, random_genotype, to_json
-from revolt.ray_executor import RayExecutor
-from revolt.sim import EvalTask, Measures, SimSettings, evaluate_task
+from revolt.sim import Job, Measures, SimSettings
 from revolt.store import open_store
 
 ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'revolt[ray]')")
@@ -47,25 +48,26 @@ def ray_cluster() -> Iterator[None]:
     ray.shutdown()
 
 
-def task(seed: int) -> EvalTask:
+def task(seed: int) -> Job:
     genotype = random_genotype(np.random.default_rng(seed), GenotypeSettings())
-    return EvalTask(to_json(genotype), SETTINGS, LIMITS)
+    evaluation = EvalTask(to_json(genotype), GenotypeSettings(), LIMITS, SETTINGS)
+    return evaluation.job(evaluation.develop())
 
 
-def marked(marker: str) -> EvalTask:
-    """A task whose genotype text tells :func:`misbehaving` what to do."""
-    return EvalTask(marker, SETTINGS, LIMITS)
+def marked(marker: str) -> Job:
+    """A job whose URDF text tells :func:`misbehaving` what to do."""
+    return Job(marker, Brain(), SETTINGS)
 
 
-def misbehaving(t: EvalTask) -> Measures:
-    """Evaluates real robots; hangs, kills its worker or raises on marked tasks."""
-    if t.genotype_json == "hang":
+def misbehaving(job: Job) -> Measures:
+    """Simulates real robots; hangs, kills its worker or raises on marked jobs."""
+    if job.urdf == "hang":
         time.sleep(3600)
-    if t.genotype_json == "crash":
+    if job.urdf == "crash":
         os._exit(3)
-    if t.genotype_json == "raise":
+    if job.urdf == "raise":
         raise ValueError("no such robot")
-    return evaluate_task(t)
+    return simulate_job(job)
 
 
 def evolve(db: Path, *extra: str) -> None:
@@ -113,8 +115,8 @@ def test_a_driver_process_starts_and_stops_its_own_local_cluster(tmp_path: Path)
 def test_results_come_back_in_input_order(ray_cluster: None) -> None:
     tasks = [task(seed) for seed in (5, 6, 7, 8, 9)]
     with RayExecutor(ExecutorSettings(kind="ray", workers=2)) as executor:
-        got = executor.map(tasks)
-    assert got == [evaluate_task(t) for t in tasks]
+        got = [answer.measures for answer in executor.map(tasks)]
+    assert got == [simulate_job(t) for t in tasks]
     assert ray.is_initialized()  # a cluster the executor joined is left running
 
 
@@ -125,10 +127,11 @@ def test_hang_crash_and_error_become_failed_measures(ray_cluster: None) -> None:
     settings = ExecutorSettings(kind="ray", workers=2, timeout=8.0)
     finished: list[int] = []
     with RayExecutor(settings, evaluate_fn=misbehaving) as executor:
-        got = executor.map(tasks, on_result=lambda index, _m: finished.append(index))
+        answers = executor.map(tasks, on_result=lambda index, _m: finished.append(index))
+    got = [answer.measures for answer in answers]
     assert sorted(finished) == list(range(len(tasks)))
-    assert got[0] == evaluate_task(tasks[0])
-    assert got[4] == evaluate_task(tasks[4])
+    assert got[0] == simulate_job(tasks[0])
+    assert got[4] == simulate_job(tasks[4])
     hang, crash, error = got[1], got[2], got[3]
     assert not hang.valid and hang.failure == "timed out after 8 s, retried 1x"
     assert not crash.valid and crash.failure is not None

@@ -15,18 +15,17 @@ from rich.console import Console
 from revolt.cli import cli
 from revolt.cli.regress import render_drifts
 from revolt.config import load_config
-from revolt.executor import open_executor
 from revolt.experiment import run_experiments
 from revolt.regress import (
     Drift,
     Golden,
     compare,
     load_golden,
-    platform_info,
     save_golden,
     summarise,
 )
 from revolt.store import open_store
+from revolt.versions import platform_info
 
 GOLDEN_DIR = Path(__file__).resolve().parent / "golden"
 CONFIG = GOLDEN_DIR / "regress.toml"
@@ -43,8 +42,8 @@ def evolved(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The regression config evolved into a SQLite file that the test can read."""
     db = tmp_path_factory.mktemp("regress") / "regress.db"
     configs = load_config(CONFIG)
-    with open_store(db) as store, open_executor(configs[0].executor) as executor:
-        run_experiments(configs, store, executor)
+    with open_store(db) as store:
+        run_experiments(configs, store)
     return db
 
 
@@ -97,7 +96,7 @@ def test_missing_golden_file_is_one_line_exit_2(tmp_path: Path) -> None:
     code, output = regress("--golden", str(tmp_path / "none.json"))
     assert code == 2
     assert output.strip().splitlines() == [
-        f"Error: no golden file at {tmp_path / 'none.json'}; create it with --update"
+        f"Error: no golden file at {tmp_path / 'none.json'}; record it with --update"
     ]
 
 
@@ -177,7 +176,7 @@ def test_drift_table_on_a_terminal() -> None:
 def test_negative_tolerance_is_refused() -> None:
     code, output = regress("--golden", str(GOLDEN), "--tolerance", "-1")
     assert code == 2
-    assert "--tolerance must be a relative tolerance >= 0" in output
+    assert "--tolerance: a relative tolerance >= 0" in output
 
 
 def test_help_shows_an_example() -> None:

@@ -6,7 +6,6 @@ import dataclasses
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import imageio.v3 as iio
 import numpy as np
@@ -15,25 +14,21 @@ import pybullet as pb
 import pytest
 from click.testing import CliRunner
 
-from revolt.body import to_urdf
 from revolt.cli import cli
-from revolt.config import load_config
-from revolt.errors import UsageError
-from revolt.executor import open_executor
+from revolt.cli.parsing import parse_size, require_display
+from revolt.config import ExperimentConfig, load_config
+from revolt.errors import ConfigError, UsageError
 from revolt.experiment import run_experiments
 from revolt.replay import (
-    GuiViewer,
     TrajectoryRecorder,
     VideoRecorder,
-    best_robot,
     compare_measures,
-    parse_size,
-    rebuild,
+    euler_angles,
+    prepare,
     replay,
-    replay_settings,
-    require_display,
 )
 from revolt.sim import simulate
+from revolt.sim.pybullet_viewer import BulletViewer
 from revolt.store import RobotRecord, RobotRow, Store, open_store
 
 REPO = Path(__file__).resolve().parents[1]
@@ -56,8 +51,8 @@ def depleting_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("replay") / "depleting.db"
     overrides = {"simulation.capacity": 0.1, "evolution.generations": 0, "executor.workers": 0}
     configs = load_config(EXPERIMENTS_TOML, "tiny", ["battery"], overrides)
-    with open_store(path) as store, open_executor(configs[0].executor) as executor:
-        run_experiments(configs, store, executor)
+    with open_store(path) as store:
+        run_experiments(configs, store)
     return path
 
 
@@ -86,13 +81,13 @@ def test_replays_reproduce_every_stored_measure_bit_for_bit(
     for record in _records(evolved_db, ids):
         result = replay(record)
         assert result.checked and result.matched, (record.row.id, result.differences)
-        for key, value in record.row.measures.items():
+        for key, value in record.row.measures.to_dict().items():
             replayed = result.replayed[key]
             if isinstance(value, float):
                 assert value.hex() == float(replayed).hex(), (record.row.id, key)
             else:
                 assert replayed == value, (record.row.id, key)
-        assert result.replayed["descriptors"] == record.row.descriptors
+        assert result.descriptors == record.row.descriptors
 
 
 def test_depleted_robots_replay_exactly(depleting_db: Path) -> None:
@@ -107,11 +102,13 @@ def test_depleted_robots_replay_exactly(depleting_db: Path) -> None:
 
 def test_a_tampered_measure_is_reported_by_name(evolved_db: Path) -> None:
     record = _most_energetic(evolved_db)
-    measures = dict(record.row.measures)
-    measures["energy"] = math.nextafter(measures["energy"], math.inf)  # one ulp off
-    pose = list(measures["final_pose"])
+    pose = list(record.row.measures.final_pose)
     pose[5] = -pose[5] if pose[5] else 1e-300
-    measures["final_pose"] = pose
+    measures = dataclasses.replace(
+        record.row.measures,
+        energy=math.nextafter(record.row.measures.energy, math.inf),  # one ulp off
+        final_pose=tuple(pose),
+    )
     tampered = dataclasses.replace(record, row=dataclasses.replace(record.row, measures=measures))
     result = replay(tampered)
     assert result.matched is False
@@ -132,7 +129,7 @@ def test_duration_override_runs_that_long_and_compares_nothing(evolved_db: Path)
     assert not result.checked and result.matched is None and result.differences == ()
     assert result.replayed["lifetime"] == 0.5 and result.duration == 0.5
     assert result.stored_duration == 2.0
-    with pytest.raises(UsageError, match="--duration"):
+    with pytest.raises(ConfigError, match="duration"):
         replay(record, duration=-1.0)
 
 
@@ -143,8 +140,7 @@ def _integrated_energy(trajectory: pd.DataFrame) -> float:
 
 def test_trajectory_power_integrates_to_the_stored_energy(evolved_db: Path, tmp_path: Path) -> None:
     record = _most_energetic(evolved_db)
-    settings, _ = replay_settings(record)
-    recorder = TrajectoryRecorder(settings.capacity)
+    recorder = TrajectoryRecorder(record.config.simulation.capacity)
     assert replay(record, recorders=[recorder]).matched
     path = tmp_path / "run.csv"
     recorder.write_csv(path)
@@ -158,25 +154,29 @@ def test_trajectory_power_integrates_to_the_stored_energy(evolved_db: Path, tmp_
     assert len(trajectory) == 17
     assert np.allclose(trajectory["time"], [*np.arange(16) * 0.125, 2.0])
     stored = record.row.measures
-    assert _integrated_energy(trajectory) == pytest.approx(stored["energy"], rel=1e-9)
-    assert stored["energy"] > 0.0
-    assert trajectory["charge"].iloc[-1] == stored["remaining_charge"]
+    assert _integrated_energy(trajectory) == pytest.approx(stored.energy, rel=1e-9)
+    assert stored.energy > 0.0
+    assert trajectory["charge"].iloc[-1] == stored.remaining_charge
     # The charge falls by exactly what the power column says was drawn.
     drawn = trajectory["power"] * trajectory["time"].diff()
     assert np.allclose(-trajectory["charge"].diff()[1:], drawn[1:], rtol=1e-9, atol=1e-12)
     assert (np.abs(trajectory[angle_columns]) <= math.pi / 4 + 0.05).all().all()
-    final = record.row.measures["final_pose"]
-    assert trajectory[["x", "y", "z"]].iloc[-1].tolist() == final[:3]
+    final = record.row.measures.final_pose
+    assert trajectory[["x", "y", "z"]].iloc[-1].tolist() == list(final[:3])
+    # The angles are those of the final orientation (the same convention as PyBullet's).
+    roll, pitch, yaw = trajectory[["roll", "pitch", "yaw"]].iloc[-1].tolist()
+    assert (roll, pitch, yaw) == pytest.approx(pb.getEulerFromQuaternion(final[3:]), abs=1e-12)
+    assert euler_angles((0.0, 0.0, 0.0, 1.0)) == (0.0, 0.0, 0.0)
 
 
 def test_trajectory_of_a_depleted_robot_stops_at_the_capacity(depleting_db: Path) -> None:
     frame = _members(depleting_db)
     robot_id = str(frame[frame.depleted].sort_values("lifetime").iloc[-1]["robot_id"])
     record = _records(depleting_db, [robot_id])[0]
-    recorder = TrajectoryRecorder(replay_settings(record)[0].capacity)
+    recorder = TrajectoryRecorder(record.config.simulation.capacity)
     assert replay(record, recorders=[recorder]).matched
     trajectory = pd.DataFrame(recorder.rows, columns=recorder.columns)
-    assert trajectory["time"].iloc[-1] == record.row.measures["lifetime"]
+    assert trajectory["time"].iloc[-1] == record.row.measures.lifetime
     assert _integrated_energy(trajectory) == pytest.approx(0.1, rel=1e-9)
     assert trajectory["charge"].iloc[-1] == 0.0
 
@@ -195,7 +195,7 @@ def test_video_decodes_to_frames_of_the_asked_size(
 ) -> None:
     record = _most_energetic(evolved_db)
     path = tmp_path / name
-    video = VideoRecorder(path, replay_settings(record)[0].capacity, fps=fps, size=size)
+    video = VideoRecorder(path, record.config.simulation.capacity, fps=fps, size=size)
     result = replay(record, recorders=[video, TrajectoryRecorder(10.0)])
     assert result.matched, "rendering changed the physics"
     decoded = iio.imread(path)
@@ -214,7 +214,7 @@ def test_video_and_size_arguments_are_checked(tmp_path: Path) -> None:
         VideoRecorder(tmp_path / "run.avi", 10.0)
     with pytest.raises(UsageError, match="does not exist"):
         VideoRecorder(tmp_path / "missing" / "run.gif", 10.0)
-    with pytest.raises(UsageError, match="--fps"):
+    with pytest.raises(ConfigError, match="fps"):
         VideoRecorder(tmp_path / "run.gif", 10.0, fps=0.0)
     assert parse_size("640X480") == (640, 480)
     for bad in ("320", "320x", "axb", "321x240", "8x8", "-2x4"):
@@ -224,18 +224,18 @@ def test_video_and_size_arguments_are_checked(tmp_path: Path) -> None:
 
 def test_viewer_mirrors_the_run_without_changing_it(evolved_db: Path) -> None:
     record = _most_energetic(evolved_db)
-    robot = rebuild(record)
-    viewer = GuiViewer(to_urdf(robot), mode=pb.DIRECT, realtime=False, rate=20.0)
+    job = prepare(record).job
+    viewer = BulletViewer(job.urdf, job.settings, window=False, realtime=False, rate=20.0)
     try:
-        measures = simulate(robot, replay_settings(record)[0], viewer)
+        measures = simulate(job, viewer)
         viewer.finish(measures)
         final = viewer.pose()
     finally:
         viewer.close()
-    assert measures.to_dict()["final_pose"] == record.row.measures["final_pose"]
-    assert final == pytest.approx(record.row.measures["final_pose"], abs=1e-12)
+    assert measures.final_pose == record.row.measures.final_pose
+    assert final == pytest.approx(record.row.measures.final_pose, abs=1e-12)
     assert viewer.updates >= 40  # 2 s at 20 copies per simulated second
-    assert not pb.isConnected(viewer.client)
+    assert not pb.isConnected(viewer.world.client)
 
 
 def test_gui_needs_a_display_on_linux(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -245,7 +245,7 @@ def test_gui_needs_a_display_on_linux(monkeypatch: pytest.MonkeyPatch) -> None:
         require_display()
     monkeypatch.setenv("DISPLAY", ":0")
     # An X server answering on the display is all the GUI needs.
-    monkeypatch.setattr("revolt.replay._display_answers", lambda display: display == ":0")
+    monkeypatch.setattr("revolt.cli.parsing._display_answers", lambda display: display == ":0")
     require_display()
 
 
@@ -274,14 +274,14 @@ def test_best_robot_is_the_top_of_the_last_generation(evolved_db: Path, experime
         ["remaining_charge", "speed", "robot_id"], ascending=[False, False, True]
     )
     with open_store(evolved_db, create=False) as store:
-        assert best_robot(store, experiment, "speed") == by_speed.iloc[0]["robot_id"]
-        assert best_robot(store, experiment, "charge") == by_charge.iloc[0]["robot_id"]
+        assert store.best_robot(experiment, "speed") == by_speed.iloc[0]["robot_id"]
+        assert store.best_robot(experiment, "charge") == by_charge.iloc[0]["robot_id"]
 
 
 def test_best_robot_breaks_ties_and_skips_invalid_robots(
     tmp_path: Path,
     make_rows: Callable[..., list[RobotRow]],
-    tiny_config: Callable[[str], dict[str, Any]],
+    tiny_config: Callable[..., ExperimentConfig],
 ) -> None:
     rows = make_rows(np.random.default_rng(1), "solo", 0, 0, 5)
     # (speed, charge, valid): 0 and 1 tie on speed, 2 and 3 tie on charge, 4 is invalid.
@@ -289,29 +289,28 @@ def test_best_robot_breaks_ties_and_skips_invalid_robots(
     chosen.append((99.0, 99.0, False))
     rows = [
         dataclasses.replace(
-            row, measures={**row.measures, "speed": s, "remaining_charge": c, "valid": v}
+            row,
+            measures=dataclasses.replace(row.measures, speed=s, remaining_charge=c, valid=v),
         )
         for row, (s, c, v) in zip(rows, chosen, strict=True)
     ]
     with open_store(tmp_path / "solo.db") as store:
-        _store_generation(store, "solo", tiny_config("battery"), rows)
-        assert best_robot(store, by="speed") == rows[1].id
-        assert best_robot(store, by="charge") == rows[3].id
-        with pytest.raises(UsageError, match="--by"):
-            best_robot(store, by="balance")
+        _store_generation(store, tiny_config("battery", stored_as="solo"), rows)
+        assert store.best_robot(by="speed") == rows[1].id
+        assert store.best_robot(by="charge") == rows[3].id
+        with pytest.raises(ConfigError, match="by"):
+            store.best_robot(by="balance")
         with pytest.raises(UsageError, match="no experiment 'other'"):
-            best_robot(store, "other")
+            store.best_robot("other")
 
 
-def _store_generation(
-    store: Store, name: str, config: dict[str, Any], rows: list[RobotRow]
-) -> None:
-    experiment = store.create_experiment(name, "nsga2", {**config, "name": name}, "0.1.0")
+def _store_generation(store: Store, config: ExperimentConfig, rows: list[RobotRow]) -> None:
+    experiment = store.create_experiment(config, "0.1.0")
     run = store.create_run(experiment, 0, seed=1)
     store.save_generation(run, 0, rows, [row.id for row in rows], None, {}, 0.1, len(rows))
 
 
 def test_best_robot_needs_an_experiment_when_several_are_stored(evolved_db: Path) -> None:
-    with open_store(evolved_db, create=False) as store, pytest.raises(UsageError) as info:
-        best_robot(store)
-    assert "baseline, battery" in str(info.value) and "--experiment" in str(info.value)
+    with open_store(evolved_db, create=False) as store, pytest.raises(ConfigError) as info:
+        store.best_robot()
+    assert "baseline, battery" in str(info.value) and info.value.key == "experiment"

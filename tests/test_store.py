@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from revolt.errors import StoreError, UsageError
-from revolt.sim import Measures
+from revolt.measures import Measures
 from revolt.store import RobotRow, Store, open_store, robot_id
 
 
@@ -22,8 +22,9 @@ def _bits(value: float) -> bytes:
     return struct.pack("<d", value)
 
 
-def _same_measures(a: dict[str, Any], b: dict[str, Any]) -> bool:
+def _same_measures(first: Measures, second: Measures) -> bool:
     """Equal, with floats compared bit for bit (so NaN equals NaN and -0.0 is not 0.0)."""
+    a, b = first.to_dict(), second.to_dict()
     if a.keys() != b.keys():
         return False
     for key, value in a.items():
@@ -44,8 +45,8 @@ def store(db_path: Path) -> Store:
 
 
 @pytest.fixture
-def run_id(store: Store, tiny_config: Callable[[str], dict[str, Any]]) -> int:
-    experiment = store.create_experiment("battery", "nsga2", tiny_config("battery"), "0.1.0")
+def run_id(store: Store, tiny_config: Callable[..., Any]) -> int:
+    experiment = store.create_experiment(tiny_config("battery"), "0.1.0")
     return store.create_run(experiment, 0, seed=2**62 + 7)
 
 
@@ -60,14 +61,15 @@ def test_new_file_is_sqlite_in_wal_mode_with_revolt_marker(store: Store, db_path
 
 
 def test_experiment_and_run_records_round_trip(
-    store: Store, tiny_config: Callable[[str], dict[str, Any]]
+    store: Store, tiny_config: Callable[..., Any]
 ) -> None:
     config = tiny_config("baseline")
-    experiment = store.create_experiment("baseline", "speed", config, "0.1.0")
+    experiment = store.create_experiment(config, "0.1.0", {"pybullet": "3.2.7"})
     found = store.find_experiment("baseline")
     assert found is not None
     assert (found.id, found.formulation, found.version) == (experiment, "speed", "0.1.0")
     assert found.config == config
+    assert found.platform == {"pybullet": "3.2.7"}
     assert store.find_experiment("battery") is None
     assert store.experiment_configs() == {"baseline": config}
 
@@ -91,11 +93,11 @@ def test_experiment_and_run_records_round_trip(
 
 
 def test_duplicates_and_bad_values_are_refused(
-    store: Store, tiny_config: Callable[[str], dict[str, Any]]
+    store: Store, tiny_config: Callable[..., Any]
 ) -> None:
-    experiment = store.create_experiment("baseline", "speed", tiny_config("baseline"), "0.1.0")
+    experiment = store.create_experiment(tiny_config("baseline"), "0.1.0")
     with pytest.raises(StoreError, match="experiment 'baseline' already exists"):
-        store.create_experiment("baseline", "speed", {}, "0.1.0")
+        store.create_experiment(tiny_config("battery", stored_as="baseline"), "0.1.0")
     store.create_run(experiment, 0, seed=1)
     with pytest.raises(StoreError, match=r"repetition 0 .* already exists"):
         store.create_run(experiment, 0, seed=1)
@@ -132,9 +134,9 @@ def test_generations_read_back_exactly(
         assert _same_measures(row.measures, expected.measures), row.id
     # A failed robot's NaN balance comes back as NaN and its reason as written.
     failed = store.robot(robot_id("battery", 0, 0, 1)).row
-    assert math.isnan(failed.measures["balance"])
-    assert failed.measures["failure"] == "core left the ground"
-    assert failed.measures["valid"] is False
+    assert math.isnan(failed.measures.balance)
+    assert failed.measures.failure == "core left the ground"
+    assert failed.measures.valid is False
 
 
 def test_stored_measures_rebuild_the_simulation_measures(
@@ -143,14 +145,14 @@ def test_stored_measures_rebuild_the_simulation_measures(
     rows = make_rows(np.random.default_rng(1), "battery", 0, 0, 3)
     store.save_generation(run_id, 0, rows, [r.id for r in rows], None, {}, 0.1, 3)
     stored = store.robot(rows[0].id).row
-    # What a resume does: the stored measures and descriptors give back a Measures.
-    measures = Measures.from_dict({**stored.measures, "descriptors": stored.descriptors})
-    assert measures.speed == rows[0].measures["speed"]
-    assert measures.descriptors == rows[0].descriptors
+    # What a resume reads: the measures as Measures, and the body's descriptors beside them.
+    assert isinstance(stored.measures, Measures)
+    assert stored.measures == rows[0].measures
+    assert stored.descriptors == rows[0].descriptors
 
 
 def test_population_membership_per_generation(
-    filled_db: Path, fill_run: Callable[..., list[list[str]]]
+    filled_db: Path, fill_run: Callable[..., list[list[str]]], tiny_config: Callable[..., Any]
 ) -> None:
     with open_store(filled_db, create=False) as store:
         frame = store.population_frame(["battery"])
@@ -161,7 +163,7 @@ def test_population_membership_per_generation(
         last = store.last_generation(run.id)
     # The same fill, replayed into a scratch store, gives the expected membership.
     with open_store(filled_db.parent / "again.db") as scratch:
-        eid = scratch.create_experiment("battery", "nsga2", {}, "0.1.0")
+        eid = scratch.create_experiment(tiny_config("battery"), "0.1.0")
         expected = fill_run(scratch, scratch.create_run(eid, 1, 101), "battery", 1, 3, 4, 1)
     rep1 = frame[frame["repetition"] == 1]
     for generation, members in enumerate(expected):
@@ -181,7 +183,7 @@ def test_failed_save_stores_nothing_of_that_generation(
     store.save_generation(run_id, 0, first, [r.id for r in first], 1.0, {}, 0.1, 4)
     second = make_rows(rng, "battery", 0, 1, 4)
     # The third new robot reuses a stored id: the insert fails part-way through.
-    clash = RobotRow(first[0].id, second[2].genotype_json, (), 1, {}, second[2].measures)
+    clash = RobotRow(first[0].id, second[2].genotype_json, (), 1, second[2].measures)
     broken = [second[0], second[1], clash, second[3]]
     with pytest.raises(StoreError, match="generation 1 of run"):
         store.save_generation(run_id, 1, broken, [r.id for r in second], 2.0, {}, 0.1, 4)
@@ -226,8 +228,11 @@ def test_generation_summary_columns(
     frame = store.generation_frame()
     assert len(frame) == 1
     row = frame.iloc[0]
-    speeds = [r.measures["speed"] for r in rows]
-    charges = [r.measures["remaining_charge"] for r in rows]
+    # The evolution's own statistics: over the valid members only (row 1 failed).
+    valid = [r for r in rows if r.measures.valid]
+    assert len(valid) == 4
+    speeds = [r.measures.speed for r in valid]
+    charges = [r.measures.remaining_charge for r in valid]
     assert row["median_speed"] == float(np.median(speeds))
     assert row["median_charge"] == float(np.median(charges))
     assert row["best_speed"] == max(speeds)
@@ -238,12 +243,13 @@ def test_generation_summary_columns(
 def test_robot_lookup_gives_config_and_unknown_id_is_a_usage_error(filled_db: Path) -> None:
     with open_store(filled_db, create=False) as store:
         record = store.robot(robot_id("baseline", 1, 2, 3))
-        assert (record.experiment, record.formulation, record.repetition) == (
+        experiment = record.experiment
+        assert (experiment.name, experiment.formulation, record.repetition) == (
             "baseline",
             "speed",
             1,
         )
-        assert record.config["evolution"]["formulation"] == "speed"
+        assert record.config.evolution.formulation == "speed"
         assert record.row.born == 2 and len(record.row.parents) == 2
         json.loads(record.row.genotype_json)
         with pytest.raises(UsageError, match="no robot 'ghost' in"):
@@ -275,7 +281,7 @@ def test_export_frame_is_one_tidy_row_per_robot(filled_db: Path) -> None:
 
 def test_runs_overview_reports_progress(filled_db: Path, tiny_config: Callable[..., Any]) -> None:
     with open_store(filled_db) as store:
-        store.create_experiment("weighted", "weighted", tiny_config("battery"), "0.1.0")
+        store.create_experiment(tiny_config("battery", stored_as="weighted"), "0.1.0")
         overview = store.runs_overview()
     assert [(o.experiment, o.repetition) for o in overview] == [
         ("baseline", 0),

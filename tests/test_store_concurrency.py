@@ -20,7 +20,7 @@ def test_concurrent_writers_all_commit(
     fresh: bool,
     db_path: Path,
     fill_run: Callable[..., list[list[str]]],
-    tiny_config: Callable[[str], dict[str, Any]],
+    tiny_config: Callable[..., Any],
 ) -> None:
     if not fresh:
         open_store(db_path).close()
@@ -30,7 +30,7 @@ def test_concurrent_writers_all_commit(
     def write(name: str) -> None:
         start.wait()
         with open_store(db_path) as store:
-            experiment = store.create_experiment(name, "speed", tiny_config("baseline"), "0.1.0")
+            experiment = store.create_experiment(tiny_config("baseline", stored_as=name), "0.1.0")
             run = store.create_run(experiment, 0, seed=1)
             fill_run(store, run, name, 0, GENERATIONS, 4, seed=len(name))
             store.set_run_status(run, "finished")

@@ -43,13 +43,13 @@ def test_round_trip_and_rollback_on_postgres(
     make_rows: Callable[..., list[RobotRow]],
     tiny_config: Callable[[str], dict[str, Any]],
 ) -> None:
-    experiment = pg_store.create_experiment("battery", "nsga2", tiny_config("battery"), "0.1.0")
+    experiment = pg_store.create_experiment(tiny_config("battery"), "0.1.0")
     run = pg_store.create_run(experiment, 0, seed=2**63 - 1)
     rng = np.random.default_rng(8)
     first = make_rows(rng, "battery", 0, 0, 4)
     pg_store.save_generation(run, 0, first, [r.id for r in first], 1.0, {}, 0.2, 4)
     second = make_rows(rng, "battery", 0, 1, 4, [r.id for r in first])
-    clash = [*second[:3], RobotRow(first[1].id, "{}", (), 1, {}, second[3].measures)]
+    clash = [*second[:3], RobotRow(first[1].id, "{}", (), 1, second[3].measures)]
     with pytest.raises(StoreError):
         pg_store.save_generation(run, 1, clash, [r.id for r in second], 2.0, {}, 0.2, 4)
     last = pg_store.last_generation(run)
@@ -57,7 +57,7 @@ def test_round_trip_and_rollback_on_postgres(
     for row, written in zip(last[1], first, strict=True):
         for key in ("speed", "remaining_charge", "energy", "lifetime"):
             assert row.measures[key].hex() == written.measures[key].hex()
-        assert math.isnan(row.measures["balance"]) == math.isnan(written.measures["balance"])
+        assert math.isnan(row.measures.balance) == math.isnan(written.measures.balance)
         assert row.descriptors == written.descriptors
     frame = pg_store.export_frame()
     assert len(frame) == 4 and pg_store.find_run(experiment, 0) is not None

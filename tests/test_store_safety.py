@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import re
 import sqlite3
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -101,8 +103,9 @@ def test_creating_in_a_missing_directory_is_a_usage_error(tmp_path: Path) -> Non
         open_store(tmp_path / "nowhere" / "results.db")
 
 
-def test_sqlite_urls_work_like_paths(db_path: Path) -> None:
+def test_sqlite_urls_work_like_paths(db_path: Path, tiny_config: Callable[..., Any]) -> None:
+    config = tiny_config("baseline")
     with open_store(f"sqlite:///{db_path}") as store:
-        store.create_experiment("baseline", "speed", {"seed": 1}, "0.1.0")
+        store.create_experiment(config, "0.1.0")
     with open_store(db_path, create=False) as store:
-        assert store.experiment_configs() == {"baseline": {"seed": 1}}
+        assert store.experiment_configs() == {"baseline": config}

@@ -67,7 +67,7 @@ def test_every_robot_loads_with_its_joints_and_mass(client: int, seed: int, step
     genotype = random_genotype(rng, config)
     for _ in range(steps):
         genotype = mutate(crossover(genotype, random_genotype(rng, config), rng), rng, config)
-    robot = develop(genotype, BodyLimits())
+    robot = develop(genotype, BodyLimits(), 3)
     body_id = load(robot, client)
     # PyBullet numbers links depth first, not in file order, so joints are matched by name:
     # jointK must turn the servo of the K-th hinge of the body.
@@ -88,7 +88,7 @@ def test_every_robot_loads_with_its_joints_and_mass(client: int, seed: int, step
 
 
 def test_hinge_limits_and_axes(client: int) -> None:
-    robot = develop(from_text({"C": SNAKE}), iterations=1)
+    robot = develop(from_text({"C": SNAKE}), BodyLimits(), 1)
     body_id = load(robot, client)
     axes = []
     for index, _ in revolute(body_id, client):
@@ -102,7 +102,7 @@ def test_hinge_limits_and_axes(client: int) -> None:
 
 
 def test_snake_links_follow_the_module_sizes(client: int) -> None:
-    robot = develop(from_text({"C": SNAKE}), iterations=1)
+    robot = develop(from_text({"C": SNAKE}), BodyLimits(), 1)
     body_id = load(robot, client)
     far_x = max(
         pb.getAABB(body_id, i, physicsClientId=client)[1][0] for i in link_ids(body_id, client)
@@ -124,8 +124,8 @@ def child_position(robot: Robot, client: int, angle: float) -> tuple[float, floa
 
 
 def test_horizontal_hinge_swings_and_vertical_hinge_lifts(client: int) -> None:
-    swing = develop(from_text({"C": "C addf AJ1(2,2,2) addf B"}), iterations=1)
-    lift = develop(from_text({"C": "C addf AJ2(2,2,2) addf B"}), iterations=1)
+    swing = develop(from_text({"C": "C addf AJ1(2,2,2) addf B"}), BodyLimits(), 1)
+    lift = develop(from_text({"C": "C addf AJ2(2,2,2) addf B"}), BodyLimits(), 1)
     rest, turned = child_position(swing, client, 0.0), child_position(swing, client, 0.5)
     assert turned[2] == pytest.approx(rest[2], abs=1e-9)
     assert abs(turned[1] - rest[1]) > 0.01
@@ -135,7 +135,7 @@ def test_horizontal_hinge_swings_and_vertical_hinge_lifts(client: int) -> None:
 
 
 def test_brick_inertia_is_a_solid_box(client: int) -> None:
-    robot = develop(from_text({"C": "C addf B"}), iterations=1)
+    robot = develop(from_text({"C": "C addf B"}), BodyLimits(), 1)
     body_id = load(robot, client)
     mass, _, inertia = pb.getDynamicsInfo(body_id, 0, physicsClientId=client)[:3]
     x, y, z = 0.041, 0.041, 0.0355
@@ -150,8 +150,8 @@ def test_brick_inertia_is_a_solid_box(client: int) -> None:
 
 def test_urdf_is_a_pure_function_and_well_formed() -> None:
     genotype = random_genotype(np.random.default_rng(9), GenotypeSettings())
-    text = to_urdf(develop(genotype), name="r9")
-    assert text == to_urdf(develop(genotype), name="r9")
+    text = to_urdf(develop(genotype, BodyLimits(), 3), name="r9")
+    assert text == to_urdf(develop(genotype, BodyLimits(), 3), name="r9")
     root = ET.fromstring(text)
     assert root.get("name") == "r9"
     links = root.findall("link")
@@ -165,7 +165,7 @@ def test_urdf_is_a_pure_function_and_well_formed() -> None:
 
 
 def test_robot_name_is_escaped(client: int) -> None:
-    robot = develop(from_text({"C": "C addf AJ1(2,2,2)"}), iterations=1)
+    robot = develop(from_text({"C": "C addf AJ1(2,2,2)"}), BodyLimits(), 1)
     name = 'run "a&b" <1>'
     text = to_urdf(robot, name=name)
     assert ET.fromstring(text).get("name") == name
@@ -178,7 +178,7 @@ def test_robot_name_is_escaped(client: int) -> None:
 
 def test_bodies_without_joints_load(client: int) -> None:
     for rule in ("C", "C addf B addl B"):
-        robot = develop(from_text({"C": rule}), iterations=1)
+        robot = develop(from_text({"C": rule}), BodyLimits(), 1)
         body_id = load(robot, client)
         assert revolute(body_id, client) == []
         assert math.isclose(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -10,28 +9,23 @@ from typing import Any
 import pandas as pd
 from matplotlib.figure import Figure
 
-from revolt.body import BodyLimits, Robot, develop, draw_body
+from revolt.body import Robot, draw_body
+from revolt.config import ExperimentConfig
 from revolt.errors import UsageError
-from revolt.genotype import from_json
+from revolt.executors import EvalTask
 
 COLUMNS = 8  # bodies per row; snakes are long, so more would shrink them to lines
 
 
-def rebuild(genotype_json: str, config: Mapping[str, Any]) -> Robot:
-    """Develop a stored genotype with its experiment's body limits and rewriting depth.
-
-    Only keys that ``BodyLimits`` knows are passed on, so a config written by another
-    version with extra keys still draws.
-    """
-    body = config.get("body", {})
-    names = {f.name for f in dataclasses.fields(BodyLimits)}
-    limits = BodyLimits(**{k: v for k, v in body.items() if k in names})
-    iterations = int(config.get("genotype", {}).get("iterations", 3))
-    return develop(from_json(genotype_json), limits, iterations)
+def rebuild(genotype_json: str, config: ExperimentConfig | None) -> Robot:
+    """The robot a stored genotype develops into in its experiment."""
+    if config is None:
+        raise UsageError("no stored config to develop the robot with")
+    return EvalTask.of(config, genotype_json).develop()
 
 
 def draw_front(
-    front: pd.DataFrame, genotypes: Mapping[str, str], configs: Mapping[str, Mapping[str, Any]]
+    front: pd.DataFrame, genotypes: Mapping[str, str], configs: Mapping[str, ExperimentConfig]
 ) -> Figure:
     """One block of drawings per experiment, fastest robot first, titled with its speed.
 
@@ -62,7 +56,7 @@ def draw_front(
             robot_id = str(robot["robot_id"])
             if robot_id not in genotypes:
                 raise UsageError(f"figure bodies: no genotype stored for robot {robot_id}")
-            built = rebuild(genotypes[robot_id], configs.get(exp, {}))
+            built = rebuild(genotypes[robot_id], configs.get(exp))
             draw_body(built.body, ax)
             ax.set_aspect("equal")
             ax.set_axis_off()

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import pandas as pd
 
-from revolt.errors import UsageError
+from revolt.config import ExperimentConfig
+from revolt.errors import ConfigError, UsageError
 
 POPULATION_COLUMNS = (
     "experiment",
@@ -41,13 +41,13 @@ class AnalysisData:
 
     ``population`` has one row per population member of each stored generation,
     ``generations`` one row per stored generation (with ``hypervolume``), ``configs`` the
-    resolved config dict of each experiment, and ``genotypes`` fetches genotype JSON for
+    resolved config of each experiment, and ``genotypes`` fetches genotype JSON for
     a few robot ids (the Pareto front) without loading every genotype.
     """
 
     population: pd.DataFrame
     generations: pd.DataFrame
-    configs: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    configs: Mapping[str, ExperimentConfig] = field(default_factory=dict)
     genotypes: GenotypeLookup = _no_genotypes
 
     def __post_init__(self) -> None:
@@ -81,9 +81,10 @@ def require_pair(data: AnalysisData, what: str) -> tuple[str, str]:
     """Exactly two experiments for a two-group test, else a UsageError saying so."""
     names = require_experiments(data, what, minimum=2)
     if len(names) > 2:
-        raise UsageError(
+        raise ConfigError(
+            "experiment",
             f"{what} compares two experiments but the database has {len(names)} "
-            f"({', '.join(names)}): choose two with --experiment"
+            f"({', '.join(names)}): choose two",
         )
     return names[0], names[1]
 

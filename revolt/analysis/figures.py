@@ -25,8 +25,10 @@ from revolt.analysis.data import (
     require_experiments,
 )
 from revolt.analysis.stats import quartile_summary
+from revolt.config import ExperimentConfig
 from revolt.errors import UsageError
 from revolt.evolution import hypervolume_2d, non_dominated_ranks
+from revolt.measures import valid_mask
 
 FIGURE_FORMATS = ("png", "pdf", "svg")
 DEFAULT_THRESHOLD = 7.0  # cm/s, the paper's "acceptable speed"
@@ -184,7 +186,7 @@ def pareto_points(data: AnalysisData, generation: int | None = None) -> pd.DataF
     parts = []
     for _, rows in final.groupby("experiment", sort=True):
         rows = rows[columns + extra].dropna(subset=["speed", "remaining_charge"]).copy()
-        valid = rows["valid"].astype(bool) if "valid" in rows else pd.Series(True, rows.index)
+        valid = pd.Series(valid_mask(rows), index=rows.index)
         objectives = rows.loc[valid, ["speed", "remaining_charge"]].to_numpy(dtype=float)
         rows["non_dominated"] = False
         rows.loc[valid, "non_dominated"] = non_dominated_ranks(objectives) == 0
@@ -273,12 +275,10 @@ def hypervolume_frame(data: AnalysisData) -> pd.DataFrame:
     """
     by = ["experiment", "repetition", "generation"]
     stored = data.generations[[*by, "hypervolume"]]
-    members = data.population.dropna(subset=["speed", "remaining_charge"])
-    if "valid" in members.columns:
-        members = members[members["valid"].astype(bool)]
+    members = data.population[valid_mask(data.population)]
     rows = []
     for key, group in members.groupby(by, sort=True):
-        reference = _hypervolume_reference(data.configs.get(str(key[0]), {}))
+        reference = _hypervolume_reference(data, str(key[0]))
         objectives = group[["speed", "remaining_charge"]].to_numpy(dtype=float)
         rows.append((*key, hypervolume_2d(objectives, reference)))
     computed = pd.DataFrame(rows, columns=[*by, "computed"])
@@ -287,9 +287,9 @@ def hypervolume_frame(data: AnalysisData) -> pd.DataFrame:
     return merged[[*by, "hypervolume"]].dropna().sort_values(by, ignore_index=True)
 
 
-def _hypervolume_reference(config: Mapping[str, Any]) -> tuple[float, float]:
-    evolution = config.get("evolution", {})
-    reference = evolution.get("hypervolume_reference", (0.0, 0.0))
+def _hypervolume_reference(data: AnalysisData, experiment: str) -> tuple[float, float]:
+    config = data.configs.get(experiment)
+    reference = (0.0, 0.0) if config is None else config.evolution.hypervolume_reference
     return float(reference[0]), float(reference[1])
 
 
@@ -331,7 +331,7 @@ def bodies_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
 def _distinct_bodies(
     front: pd.DataFrame,
     genotypes: Mapping[str, str],
-    configs: Mapping[str, Mapping[str, Any]],
+    configs: Mapping[str, ExperimentConfig],
     notes: list[str],
 ) -> pd.DataFrame:
     """One row per distinct robot (body and brain) of each front, with its ``copies``.
@@ -346,7 +346,7 @@ def _distinct_bodies(
         robot_id = str(row["robot_id"])
         if robot_id not in genotypes:
             return robot_id
-        return repr(rebuild(genotypes[robot_id], configs.get(str(row["experiment"]), {})))
+        return repr(rebuild(genotypes[robot_id], configs.get(str(row["experiment"]))))
 
     keyed = front.assign(robot=front.apply(key, axis=1))
     counts = keyed.groupby(["experiment", "robot"])["robot_id"].transform("size")

@@ -61,7 +61,8 @@ def _header(data: AnalysisData, source: str) -> str:
     lines += ["|---|---|---|---|---|---|"]
     for name in data.experiments:
         rows = pop[pop["experiment"] == name]
-        seed = data.configs.get(name, {}).get("seed", "?")
+        config = data.configs.get(name)
+        seed = "?" if config is None else config.seed
         final = int((rows["generation"] == rows["generation"].max()).sum())
         lines.append(
             f"| {name} | {rows['formulation'].iloc[0]} | {seed} | {rows['repetition'].nunique()} "
@@ -135,6 +136,6 @@ def _configs(data: AnalysisData) -> str:
         if config is None:
             lines += [f"- {name}: no stored config", ""]
             continue
-        text = json.dumps(config, indent=2, sort_keys=True)
+        text = json.dumps(config.science_dict(), indent=2, sort_keys=True)
         lines += [f"### {name}", "", "```json", text, "```", ""]
     return "\n".join(lines) + "\n"

@@ -93,9 +93,13 @@ class Robot:
     brain: Brain
 
 
-def develop(genotype: Genotype, limits: BodyLimits | None = None, iterations: int = 3) -> Robot:
-    """Rewrite the genotype ``iterations`` times and build its robot (deterministic)."""
-    turtle = _Turtle(limits or BodyLimits())
+def develop(genotype: Genotype, limits: BodyLimits, iterations: int) -> Robot:
+    """Rewrite the genotype ``iterations`` times and build its robot (deterministic).
+
+    Callers that develop a genotype of an experiment go through
+    :meth:`revolt.executors.EvalTask.develop`, which passes that experiment's settings.
+    """
+    turtle = _Turtle(limits)
     for symbol in rewrite(genotype, iterations):
         turtle.read(symbol)
     return turtle.robot()

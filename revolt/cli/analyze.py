@@ -26,6 +26,7 @@ from revolt.analysis import (
     write_report,
 )
 from revolt.cli.options import db_option
+from revolt.cli.parsing import flags_for
 from revolt.errors import UsageError
 from revolt.store import open_store
 
@@ -82,7 +83,7 @@ def analyze(
     _check_ranges(threshold, joints, generation, max_bodies)
     figure_options = FigureOptions(threshold, generation, battery, max_bodies, copies)
     table_options = TableOptions(threshold, joints, generation)
-    with open_store(db, create=False) as store:
+    with flags_for({"experiment": "--experiment"}), open_store(db, create=False) as store:
         data = load_analysis(store, tuple(experiments))
         if figure is not None:
             _figure(data, figure, out, fmt, figure_options)

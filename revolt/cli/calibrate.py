@@ -11,8 +11,9 @@ from rich.table import Table
 
 from revolt.calibration import PAPER_RATIO, calibrate
 from revolt.cli.options import config_options, workers_option
+from revolt.cli.parsing import flags_for
 from revolt.config import load_config
-from revolt.executor import open_executor
+from revolt.executors import open_executor
 
 
 @click.command()
@@ -41,7 +42,7 @@ def calibrate_command(
     overrides = {"executor": {"workers": workers}} if workers is not None else None
     selected = [experiment] if experiment else None
     config = load_config(config_path, profile, selected, overrides)[0]
-    with open_executor(config.executor) as executor:
+    with flags_for({"samples": "--samples"}), open_executor(config.executor) as executor:
         result = calibrate(config, samples, seed, executor)
     if as_json:
         click.echo(json.dumps(result.to_dict()))

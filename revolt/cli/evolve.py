@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -12,8 +14,8 @@ from rich.console import Console
 from revolt.cli.options import config_options, db_option, workers_option
 from revolt.cli.progress import ProgressDisplay
 from revolt.config import load_config
-from revolt.executor import open_executor
-from revolt.experiment import run_experiments
+from revolt.errors import UsageError
+from revolt.experiment import ExperimentExists, run_experiments
 from revolt.store import open_store
 
 
@@ -69,13 +71,10 @@ def evolve(
     console = Console(highlight=False)
     with open_store(db) as store:
         try:
-            # The display starts first so that the workers the executor starts write
+            # The display starts first so that the workers the executors start write
             # through it, and stops last, once they have exited.
-            with (
-                ProgressDisplay(console, live=not quiet) as display,
-                open_executor(configs[0].executor) as executor,
-            ):
-                run_experiments(configs, store, executor, resume=resume, on_progress=display)
+            with ProgressDisplay(console, live=not quiet) as display, _resume_hint():
+                run_experiments(configs, store, resume=resume, on_progress=display)
         except KeyboardInterrupt:
             click.echo(
                 "Interrupted: every committed generation is kept; "
@@ -85,3 +84,12 @@ def evolve(
             sys.exit(130)
         label = store.label
     click.echo(f"Done: {', '.join(c.name for c in configs)} stored in {label}")
+
+
+@contextmanager
+def _resume_hint() -> Iterator[None]:
+    """Name the flag that continues an experiment the database already holds."""
+    try:
+        yield
+    except ExperimentExists as exc:
+        raise UsageError(f"{exc}: add --resume to continue it, or give another --db") from None

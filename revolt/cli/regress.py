@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import click
@@ -11,11 +12,14 @@ from rich.console import Console
 from rich.table import Table
 
 from revolt.cli.options import workers_option
+from revolt.cli.parsing import flags_for
 from revolt.config import DEFAULT_PROFILE
+from revolt.errors import UsageError
 from revolt.regress import (
     DEFAULT_TOLERANCE,
     Comparison,
     Drift,
+    GoldenMismatch,
     check_configs,
     check_tolerance,
     compare,
@@ -73,10 +77,11 @@ def regress(
     Example: revolt regress --config tests/golden/regress.toml --golden tests/golden/regress.json
     Example: revolt regress --config tests/golden/regress.toml --golden new.json --update
     """
-    check_tolerance(tolerance)
-    golden = None if update else load_golden(golden_path)
-    if golden is not None:
-        check_configs(golden, config_path, profile)
+    with flags_for({"tolerance": "--tolerance"}), _update_hint():
+        check_tolerance(tolerance)
+        golden = None if update else load_golden(golden_path)
+        if golden is not None:
+            check_configs(golden, config_path, profile)
     current = run_summaries(config_path, profile, workers)
     if golden is None:
         save_golden(golden_path, current)
@@ -133,3 +138,12 @@ def _cells(drift: Drift) -> list[str]:
 def _value(value: float | None) -> str:
     # repr: the shortest text that reads back as the same float, so exact drift shows.
     return "-" if value is None else repr(value)
+
+
+@contextmanager
+def _update_hint() -> Iterator[None]:
+    """A missing or outdated golden file is recorded (again) with --update."""
+    try:
+        yield
+    except GoldenMismatch as exc:
+        raise UsageError(f"{exc}; record it with --update") from None

@@ -11,26 +11,24 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from revolt.body import Robot, save_body_png, to_urdf
+from revolt.body import save_body_png, to_urdf
 from revolt.cli.options import db_option
+from revolt.cli.parsing import flags_for, parse_size, require_display
 from revolt.errors import RevoltError, UsageError
 from revolt.replay import (
-    BEST_BY,
-    GuiViewer,
+    PreparedReplay,
     ReplayRecorder,
     ReplayResult,
     TrajectoryRecorder,
     VideoRecorder,
-    best_robot,
     flat_measures,
-    parse_size,
-    rebuild,
-    replay_settings,
-    require_display,
+    prepare,
     same_value,
 )
-from revolt.replay import replay as replay_robot
-from revolt.store import RobotRecord, open_store
+from revolt.store import BEST_BY, open_store
+
+#: The settings these options set, for error messages that name the option.
+_FLAGS = {"duration": "--duration", "by": "--by", "fps": "--fps", "experiment": "--experiment"}
 
 _PATH = click.Path(dir_okay=False, path_type=Path)
 
@@ -89,17 +87,18 @@ def replay(
     if gui:
         require_display()
     frame_size = parse_size(size)
-    with open_store(db, create=False) as store:
-        if best:
-            robot_id = best_robot(store, experiment, by or "speed")
-        assert robot_id is not None  # _check_choice made sure of it
-        record = store.robot(robot_id)
-    robot = rebuild(record)
-    trajectory, recorders = _recorders(record, trajectory_path, video_path, fps, frame_size)
-    files = _write_files(robot, record, urdf_path, png_path)
+    with flags_for(_FLAGS):
+        with open_store(db, create=False) as store:
+            if best:
+                robot_id = store.best_robot(experiment, by or "speed")
+            assert robot_id is not None  # _check_choice made sure of it
+            record = store.robot(robot_id)
+        prepared = prepare(record, duration)
+        trajectory, recorders = _recorders(prepared, trajectory_path, video_path, fps, frame_size)
+    files = _write_files(prepared, urdf_path, png_path)
     if gui:
-        recorders.append(GuiViewer(to_urdf(robot)))
-    result = replay_robot(record, duration, recorders)
+        recorders.append(_viewer(prepared))
+    result = prepared.run(recorders)
     if trajectory is not None and trajectory_path is not None:
         trajectory.write_csv(trajectory_path)
         files["trajectory"] = str(trajectory_path)
@@ -107,10 +106,19 @@ def replay(
         files["video"] = str(video_path)
     _report(result, files, as_json)
     if result.matched is False:
+        changed = f" (recorded on another platform: {'; '.join(result.platform)})"
         raise RevoltError(
             f"replay of {result.robot_id} differs from the stored measures in: "
             + ", ".join(result.differences)
+            + (changed if result.platform else "")
         )
+
+
+def _viewer(prepared: PreparedReplay) -> ReplayRecorder:
+    """A PyBullet window mirroring the run (only PyBullet has one)."""
+    from revolt.sim.pybullet_viewer import BulletViewer
+
+    return BulletViewer(prepared.job.urdf, prepared.job.settings)
 
 
 def _check_choice(robot_id: str | None, best: bool, experiment: str | None, by: str | None) -> None:
@@ -123,11 +131,12 @@ def _check_choice(robot_id: str | None, best: bool, experiment: str | None, by: 
 
 
 def _write_files(
-    robot: Robot, record: RobotRecord, urdf_path: Path | None, png_path: Path | None
+    prepared: PreparedReplay, urdf_path: Path | None, png_path: Path | None
 ) -> dict[str, str]:
     files: dict[str, str] = {}
+    robot, name = prepared.robot, prepared.record.row.id
     if urdf_path is not None:
-        _write(urdf_path, lambda path: path.write_text(to_urdf(robot, name=record.row.id)))
+        _write(urdf_path, lambda path: path.write_text(to_urdf(robot, name=name)))
         files["urdf"] = str(urdf_path)
     if png_path is not None:
         _write(png_path, lambda path: save_body_png(robot.body, path))
@@ -143,13 +152,13 @@ def _write(path: Path, writer: Callable[[Path], Any]) -> None:
 
 
 def _recorders(
-    record: RobotRecord,
+    prepared: PreparedReplay,
     trajectory_path: Path | None,
     video_path: Path | None,
     fps: float,
     size: tuple[int, int],
 ) -> tuple[TrajectoryRecorder | None, list[ReplayRecorder]]:
-    settings, _ = replay_settings(record)
+    settings = prepared.job.settings
     recorders: list[ReplayRecorder] = []
     trajectory = None
     if trajectory_path is not None:
@@ -184,7 +193,7 @@ def _table(result: ReplayResult) -> Table:
         same = "-" if not result.checked else ("yes" if same_value(old, new) else "NO")
         table.add_row(key, _show(old), _show(new), same)
     if result.checked:
-        names = result.stored.get("descriptors", {})
+        names = result.descriptors
         wrong = [d for d in result.differences if d.startswith("descriptors.")]
         table.add_row(f"descriptors ({len(names)})", "", "", "NO" if wrong else "yes")
     return table

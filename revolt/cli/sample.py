@@ -12,9 +12,11 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from revolt.body import BodyLimits, Robot, descriptors, develop, save_body_png, to_urdf
+from revolt.body import BodyLimits, Robot, descriptors, save_body_png, to_urdf
+from revolt.cli.parsing import flags_for
 from revolt.config import load_config
 from revolt.errors import UsageError
+from revolt.executors import EvalTask
 from revolt.genotype import Genotype, GenotypeSettings, random_genotype, to_json
 from revolt.sim import SimSettings, simulate
 
@@ -87,13 +89,15 @@ def sample(
     if duration is not None and not run_evaluation:
         raise UsageError("--duration only applies with --evaluate")
     settings, limits, simulation = _settings(config_path, profile, experiment)
+    if duration is not None:
+        with flags_for({"duration": "--duration"}):
+            simulation = dataclasses.replace(simulation, duration=duration)
     genotype = sample_genotype(seed, settings)
-    robot = develop(genotype, limits, settings.iterations)
+    task = EvalTask(to_json(genotype), settings, limits, simulation)
+    robot = task.develop()
     report = describe(robot)
     if run_evaluation:
-        if duration is not None:
-            simulation = dataclasses.replace(simulation, duration=duration)
-        report.update(_measures(robot, simulation, with_pose=as_json))
+        report.update(_measures(task, robot, with_pose=as_json))
     if urdf_path is not None:
         _write(urdf_path, lambda path: path.write_text(to_urdf(robot, name=f"sample{seed}")))
     if png_path is not None:
@@ -115,10 +119,9 @@ def _settings(
     return config.genotype, config.body, config.simulation
 
 
-def _measures(robot: Robot, settings: SimSettings, with_pose: bool) -> dict[str, Any]:
+def _measures(task: EvalTask, robot: Robot, with_pose: bool) -> dict[str, Any]:
     """Simulate the robot and return its measures (descriptors are already reported)."""
-    measures = simulate(robot, settings).to_dict()
-    del measures["descriptors"]
+    measures = simulate(task.job(robot)).to_dict()
     if not with_pose:
         del measures["final_pose"]  # seven raw floats do not fit a table
     return measures

@@ -4,12 +4,11 @@ The loop is generic over the genotype and the evaluation: it receives a
 :class:`Variation` and an ``evaluate_map`` and never touches the simulator or the store.
 """
 
-from revolt.evolution.formulations import energy_violation, is_valid, scores, weighted_sum
+from revolt.evolution.formulations import energy_violation, scores, weighted_sum
 from revolt.evolution.hypervolume import hypervolume_2d
 from revolt.evolution.individual import (
     EvaluateMap,
     Individual,
-    MeasuresLike,
     NewId,
     Population,
     Variation,
@@ -42,7 +41,6 @@ __all__ = [
     "EvolutionSettings",
     "GenerationResult",
     "Individual",
-    "MeasuresLike",
     "NewId",
     "Population",
     "Variation",
@@ -56,7 +54,6 @@ __all__ = [
     "generation_rng",
     "hypervolume_2d",
     "initial_population",
-    "is_valid",
     "next_generation",
     "non_dominated_ranks",
     "nsga2_survivors",

@@ -4,9 +4,9 @@ Each formulation turns the measures of a pool of individuals into a *score* per
 individual: higher is better, equal scores are ties. Scores are dense ranks within the
 pool, so the selection operators never need to know which formulation they serve.
 
-Invalid individuals (failed or glitched evaluations, or any non-finite measure) score
-below every valid one in every formulation and take no part in the normalisation, the
-non-dominated sorting or the crowding of the valid ones.
+Invalid individuals (:func:`revolt.measures.is_valid`: failed or glitched evaluations,
+or any non-finite objective) score below every valid one in every formulation and take no
+part in the normalisation, the non-dominated sorting or the crowding of the valid ones.
 """
 
 from __future__ import annotations
@@ -16,20 +16,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from revolt.evolution._arrays import FloatArray
-from revolt.evolution.individual import MeasuresLike
 from revolt.evolution.nsga2 import crowding_distance, non_dominated_ranks
 from revolt.evolution.settings import EvolutionSettings
-
-
-def is_valid(measures: Sequence[MeasuresLike]) -> np.ndarray:
-    """Per individual: valid and with finite speed, remaining charge and energy."""
-    return np.array(
-        [
-            bool(m.valid) and all(np.isfinite([m.speed, m.remaining_charge, m.energy]))
-            for m in measures
-        ],
-        dtype=bool,
-    )
+from revolt.measures import MeasuresLike, valid_mask
 
 
 def speed_and_charge(measures: Sequence[MeasuresLike]) -> FloatArray:
@@ -41,7 +30,7 @@ def speed_and_charge(measures: Sequence[MeasuresLike]) -> FloatArray:
 
 def scores(measures: Sequence[MeasuresLike], settings: EvolutionSettings) -> FloatArray:
     """How good each individual of the pool is under ``settings.formulation``."""
-    valid = is_valid(measures)
+    valid = valid_mask(measures)
     keys = np.zeros((len(measures), 2))
     if valid.any():
         keys[valid] = _KEYS[settings.formulation](

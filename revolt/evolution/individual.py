@@ -8,30 +8,7 @@ from typing import Generic, Protocol, TypeVar
 
 import numpy as np
 
-
-class MeasuresLike(Protocol):
-    """What evolution reads from an evaluation (``revolt.sim.Measures`` has all of it)."""
-
-    @property
-    def speed(self) -> float:
-        """Speed in cm/s."""
-        ...
-
-    @property
-    def remaining_charge(self) -> float:
-        """Battery charge left at the end, in J."""
-        ...
-
-    @property
-    def energy(self) -> float:
-        """Energy used, in J."""
-        ...
-
-    @property
-    def valid(self) -> bool:
-        """False when the evaluation failed or the simulation misbehaved."""
-        ...
-
+from revolt.measures import MeasuresLike
 
 G = TypeVar("G")
 M = TypeVar("M", bound=MeasuresLike)

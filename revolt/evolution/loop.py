@@ -15,7 +15,7 @@ from typing import Generic
 import numpy as np
 
 from revolt.errors import RevoltError, UsageError
-from revolt.evolution.formulations import is_valid, scores, speed_and_charge
+from revolt.evolution.formulations import scores, speed_and_charge
 from revolt.evolution.hypervolume import hypervolume_2d
 from revolt.evolution.individual import (
     EvaluateMap,
@@ -30,6 +30,7 @@ from revolt.evolution.individual import (
 from revolt.evolution.nsga2 import non_dominated_ranks
 from revolt.evolution.selection import tournament, tournament_survivors, truncation
 from revolt.evolution.settings import EvolutionSettings
+from revolt.measures import quartiles, valid_mask
 
 Stats = dict[str, float | None]
 
@@ -131,7 +132,7 @@ def generation_result(
     The driver uses it for generation 0: ``generation_result(0, first, first, settings)``.
     """
     measures = [individual.measures for individual in survivors]
-    valid = is_valid(measures)
+    valid = valid_mask(measures)
     objectives = speed_and_charge(measures)[valid]
     volume = hypervolume_2d(objectives, settings.hypervolume_reference)
     stats = summary_stats(measures)
@@ -145,12 +146,12 @@ def summary_stats(measures: Sequence[M]) -> Stats:
 
     Only valid individuals count toward the statistics; with none, they are ``None``.
     """
-    valid = is_valid(measures)
+    valid = valid_mask(measures)
     stats: Stats = {"size": float(len(measures)), "valid": float(valid.sum())}
+    members = [m for m, ok in zip(measures, valid, strict=True) if ok]
     for name in ("speed", "remaining_charge", "energy"):
-        values = np.array([getattr(m, name) for m in measures], dtype=np.float64)[valid]
-        for label, q in (("min", 0), ("q1", 25), ("median", 50), ("q3", 75), ("max", 100)):
-            stats[f"{name}_{label}"] = float(np.percentile(values, q)) if values.size else None
+        for label, value in quartiles(getattr(m, name) for m in members).items():
+            stats[f"{name}_{label}"] = value
     return stats
 
 

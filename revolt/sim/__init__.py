@@ -1,33 +1,38 @@
-"""Simulation: PyBullet world, battery accounting, measures, one evaluation, a pool.
+"""Simulation: engines, battery accounting and the measures of one run.
 
-``evaluate(genotype_json, settings, limits)`` develops and simulates one robot and returns
-its :class:`Measures`; :class:`EvaluationPool` runs batches of them on worker processes.
+A :class:`Job` (URDF, brain, :class:`SimSettings`) goes in, :class:`Measures` come out:
+:func:`simulate` runs one with the settings' engine, optionally watched by a
+:class:`Recorder`. Where many jobs run (processes, a cluster) is the executors' business.
 """
 
+from revolt.measures import Measures, Pose
 from revolt.sim.battery import discharge, make_meter, step_work
-from revolt.sim.evaluate import Recorder, evaluate, run_episode, simulate
-from revolt.sim.measures import Measures, balance, exploit, failed, speed_cm_s
-from revolt.sim.pool import EvalTask, EvaluationPool, evaluate_task
+from revolt.sim.engine import ENGINES, Engine, Job, engine_version, get_engine, simulate, warm_up
+from revolt.sim.measures import balance, exploit, failed, speed_cm_s
+from revolt.sim.recording import Camera, ControlState, Frame, Recorder, Scene
 from revolt.sim.settings import SimSettings
-from revolt.sim.world import World, get_world
 
 __all__ = [
-    "EvalTask",
-    "EvaluationPool",
+    "ENGINES",
+    "Camera",
+    "ControlState",
+    "Engine",
+    "Frame",
+    "Job",
     "Measures",
+    "Pose",
     "Recorder",
+    "Scene",
     "SimSettings",
-    "World",
     "balance",
     "discharge",
-    "evaluate",
-    "evaluate_task",
+    "engine_version",
     "exploit",
     "failed",
-    "get_world",
+    "get_engine",
     "make_meter",
-    "run_episode",
     "simulate",
     "speed_cm_s",
     "step_work",
+    "warm_up",
 ]

@@ -1,70 +1,13 @@
-"""What one evaluation measured, and the pure functions that compute it."""
+"""The pure functions that turn what the simulation saw into :class:`Measures`."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field, fields
-from typing import Any
+from collections.abc import Iterable, Sequence
 
-from revolt.errors import RevoltError
+from revolt.measures import REST_POSE, Measures, Pose
 
-#: Position (x, y, z in m) and orientation quaternion (x, y, z, w) of the core.
-Pose = tuple[float, float, float, float, float, float, float]
-
-REST_POSE: Pose = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
-
-
-@dataclass(frozen=True)
-class Measures:
-    """The outcome of simulating one robot, as plain data.
-
-    ``speed`` is in cm/s, ``remaining_charge`` and ``energy`` in J (they add up to the
-    capacity), ``lifetime`` is the simulated time actually run in s (shorter than the
-    duration when the battery ran out or a physics exploit stopped the run). An invalid
-    evaluation (``valid`` False, ``failure`` says why) carries the worst objectives: speed
-    0, remaining charge 0, all energy used, balance 0, so evolution never rewards a
-    simulator glitch or a crash.
-    """
-
-    speed: float
-    remaining_charge: float
-    energy: float
-    balance: float
-    lifetime: float
-    depleted: bool
-    valid: bool = True
-    failure: str | None = None
-    final_pose: Pose = REST_POSE
-    descriptors: dict[str, float] = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready dict; :meth:`from_dict` restores an equal object."""
-        data = {f.name: getattr(self, f.name) for f in fields(self)}
-        data["final_pose"] = list(self.final_pose)
-        data["descriptors"] = dict(self.descriptors)
-        return data
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> Measures:
-        """Rebuild measures from :meth:`to_dict` output (for instance read from JSON)."""
-        names = {f.name for f in fields(cls)}
-        missing = sorted(names - set(data))
-        unknown = sorted(set(data) - names)
-        if missing or unknown:
-            raise RevoltError(f"measures: missing keys {missing}, unknown keys {unknown}")
-        values = dict(data)
-        pose = tuple(float(x) for x in values["final_pose"])
-        if len(pose) != 7:
-            raise RevoltError(f"measures: final_pose needs 7 numbers (got {len(pose)})")
-        values["final_pose"] = pose
-        values["descriptors"] = dict(values["descriptors"])
-        return cls(**values)
-
-    @property
-    def joints(self) -> int:
-        """Number of joints of the robot (0 if the descriptors are unknown)."""
-        return int(self.descriptors.get("joints", 0))
+__all__ = ["Measures", "Pose", "balance", "exploit", "failed", "speed_cm_s"]
 
 
 def failed(
@@ -72,7 +15,6 @@ def failed(
     capacity: float,
     lifetime: float = 0.0,
     final_pose: Pose = REST_POSE,
-    descriptors: Mapping[str, float] | None = None,
 ) -> Measures:
     """Measures of an invalid evaluation: the worst value of every objective."""
     return Measures(
@@ -85,7 +27,6 @@ def failed(
         valid=False,
         failure=reason,
         final_pose=final_pose,
-        descriptors=dict(descriptors or {}),
     )
 
 

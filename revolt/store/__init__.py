@@ -6,7 +6,6 @@ for the API the experiment driver and the analysis use.
 
 from revolt.store.models import APPLICATION, SCHEMA_VERSION
 from revolt.store.records import (
-    MEASURE_KEYS,
     RUN_STATUSES,
     ExperimentRecord,
     RobotRecord,
@@ -15,12 +14,12 @@ from revolt.store.records import (
     RunRecord,
     robot_id,
 )
-from revolt.store.store import DEFAULT_DATABASE, Store, open_store
+from revolt.store.store import BEST_BY, DEFAULT_DATABASE, Store, open_store
 
 __all__ = [
     "APPLICATION",
+    "BEST_BY",
     "DEFAULT_DATABASE",
-    "MEASURE_KEYS",
     "RUN_STATUSES",
     "SCHEMA_VERSION",
     "ExperimentRecord",

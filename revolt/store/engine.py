@@ -40,6 +40,12 @@ class Engines:
     read: Engine
     write: Engine
     label: str
+    tables: frozenset[str] = frozenset()
+
+    @property
+    def has_platform(self) -> bool:
+        """Whether the database records each experiment's platform (newer databases do)."""
+        return "platform" in self.tables
 
 
 def connect(target: str | Path, create: bool) -> Engines:
@@ -53,12 +59,15 @@ def connect(target: str | Path, create: bool) -> Engines:
     else:
         engine = _engine(url, label)
         engines = Engines(read=engine, write=engine, label=label)
-    state = _inspect(engines.read, label)
-    if state == "empty":
-        if not create:
-            raise UsageError(f"no revolt database at {label}")
+    state, names = _inspect(engines.read, label)
+    if state == "empty" and not create:
+        raise UsageError(f"no revolt database at {label}")
+    if create and not set(Base.metadata.tables) <= names:
+        # A new database, or one written before some table existed: add what is missing.
+        # Existing tables are never altered, so older databases stay readable.
         _initialise(engines.write, label)
-    return engines
+        names = set(Base.metadata.tables)
+    return Engines(engines.read, engines.write, engines.label, frozenset(names))
 
 
 def _parse(target: str | Path) -> tuple[URL, str]:
@@ -130,7 +139,8 @@ def _judge(names: set[str], meta: dict[str, str], label: str) -> str:
     return "revolt"
 
 
-def _inspect(engine: Engine, label: str) -> str:
+def _inspect(engine: Engine, label: str) -> tuple[str, set[str]]:
+    """``empty`` or ``revolt`` (see :func:`_judge`), and the tables the database has."""
     try:
         with engine.connect() as connection:
             names = set(inspect(connection).get_table_names())
@@ -140,7 +150,7 @@ def _inspect(engine: Engine, label: str) -> str:
                 meta = {str(key): str(value) for key, value in rows}
     except SQLAlchemyError as exc:
         raise StoreError(f"{label} cannot be read ({_first_line(exc)})") from None
-    return _judge(names, meta, label)
+    return _judge(names, meta, label), names
 
 
 def _initialise(engine: Engine, label: str) -> None:

@@ -15,6 +15,8 @@ import pandas as pd
 from sqlalchemy import ColumnElement, and_, func, select, true
 from sqlalchemy.orm import Session
 
+from revolt.config import ExperimentConfig
+from revolt.measures import FLAG_MEASURES, FLOAT_MEASURES
 from revolt.store.models import (
     EvaluationModel,
     ExperimentModel,
@@ -35,15 +37,7 @@ __all__ = [
     "runs_overview",
 ]
 
-_MEASURE_COLUMNS = (
-    "speed",
-    "remaining_charge",
-    "energy",
-    "balance",
-    "lifetime",
-    "depleted",
-    "valid",
-)
+_MEASURE_COLUMNS = (*FLOAT_MEASURES, *FLAG_MEASURES)
 EXPORT_COLUMNS = (
     "experiment",
     "formulation",
@@ -82,10 +76,11 @@ GENERATION_COLUMNS = (
     "wall_time",
     "evaluations",
 )
-_FLOAT_COLUMNS = ("speed", "remaining_charge", "energy", "balance", "lifetime")
 
 
-def runs_overview(session: Session) -> list[RunOverview]:
+def runs_overview(
+    session: Session, configs: dict[str, ExperimentConfig] | None = None
+) -> list[RunOverview]:
     """Every run with its status and last generation; experiments without runs too."""
     last = (
         select(GenerationModel.run_id, func.max(GenerationModel.index).label("last"))
@@ -103,8 +98,10 @@ def runs_overview(session: Session) -> list[RunOverview]:
         .order_by(ExperimentModel.name, RunModel.repetition)
     )
     overview = []
+    configs = configs or {}
     for experiment, run, generation in session.execute(query):
-        total = _configured_generations(experiment.config)
+        config = configs.get(experiment.name)
+        total = None if config is None else config.evolution.generations
         overview.append(
             RunOverview(
                 experiment=experiment.name,
@@ -133,8 +130,8 @@ def export_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.D
             RobotModel.born,
             RobotModel.id,
             RobotModel.parents,
-            *(getattr(EvaluationModel, column) for column in _MEASURE_COLUMNS),
-            EvaluationModel.failure,
+            *(_evaluation(column) for column in _MEASURE_COLUMNS),
+            _evaluation("failure"),
             RobotModel.joints,
             RobotModel.bricks,
             RobotModel.size,
@@ -142,7 +139,7 @@ def export_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.D
         )
         .join(RunModel, RunModel.experiment_id == ExperimentModel.id)
         .join(RobotModel, RobotModel.run_id == RunModel.id)
-        .join(EvaluationModel, EvaluationModel.robot_id == RobotModel.id)
+        .join(EvaluationModel, _evaluation("robot_id") == RobotModel.id)
         .order_by(ExperimentModel.name, RunModel.repetition, RobotModel.born, RobotModel.ordinal)
     )
     rows = session.execute(query.where(_only(experiment_ids))).all()
@@ -168,7 +165,7 @@ def population_frame(session: Session, experiment_ids: Sequence[int] | None) -> 
             PopulationModel.position,
             RobotModel.id,
             RobotModel.born,
-            *(getattr(EvaluationModel, column) for column in _MEASURE_COLUMNS),
+            *(_evaluation(column) for column in _MEASURE_COLUMNS),
             RobotModel.joints,
             RobotModel.bricks,
             RobotModel.size,
@@ -176,7 +173,7 @@ def population_frame(session: Session, experiment_ids: Sequence[int] | None) -> 
         .join(RunModel, RunModel.experiment_id == ExperimentModel.id)
         .join(PopulationModel, PopulationModel.run_id == RunModel.id)
         .join(RobotModel, RobotModel.id == PopulationModel.robot_id)
-        .join(EvaluationModel, EvaluationModel.robot_id == RobotModel.id)
+        .join(EvaluationModel, _evaluation("robot_id") == RobotModel.id)
         .order_by(
             ExperimentModel.name,
             RunModel.repetition,
@@ -224,7 +221,7 @@ def _only(experiment_ids: Sequence[int] | None) -> ColumnElement[bool]:
 def _frame(records: list[list[Any]], columns: Sequence[str]) -> pd.DataFrame:
     """A frame with stable dtypes, also when empty; NULL floats (stored NaN) become NaN."""
     frame = pd.DataFrame(records, columns=list(columns))
-    for column in _FLOAT_COLUMNS:
+    for column in FLOAT_MEASURES:
         frame[column] = frame[column].astype(float)
     for column in ("depleted", "valid"):
         frame[column] = frame[column].astype(bool)
@@ -250,9 +247,6 @@ def _with_descriptors(frame: pd.DataFrame, descriptors: list[dict[str, Any]]) ->
     return pd.concat([frame, pd.DataFrame(columns, index=frame.index)], axis=1)
 
 
-def _configured_generations(config_json: str) -> int | None:
-    try:
-        value = json.loads(config_json).get("evolution", {}).get("generations")
-    except (ValueError, AttributeError):
-        return None
-    return value if isinstance(value, int) else None
+def _evaluation(column: str) -> Any:
+    """A column of the evaluation table (its measure columns are derived, not declared)."""
+    return EvaluationModel.__table__.c[column]

@@ -13,16 +13,20 @@ from datetime import datetime
 from sqlalchemy import (
     BigInteger,
     Boolean,
+    Column,
     DateTime,
     Float,
     ForeignKey,
     Index,
     Integer,
     String,
+    Table,
     Text,
     UniqueConstraint,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+from revolt.measures import FLAG_MEASURES, FLOAT_MEASURES, MEASURE_NAMES
 
 __all__ = [
     "APPLICATION",
@@ -32,6 +36,7 @@ __all__ = [
     "ExperimentModel",
     "GenerationModel",
     "MetaModel",
+    "PlatformModel",
     "PopulationModel",
     "RobotModel",
     "RunModel",
@@ -125,26 +130,46 @@ class RobotModel(Base):
     size: Mapped[int | None] = mapped_column(Integer, nullable=True)
 
 
-class EvaluationModel(Base):
-    """The measures of a robot's evaluation (one per robot).
+def _measure_column(name: str) -> Column[object]:
+    """The column of one measure, by its kind in :class:`revolt.measures.Measures`."""
+    if name in FLOAT_MEASURES:
+        # Nullable because SQLite stores NaN as NULL; the store reads NULL back as NaN.
+        return Column(name, Float, nullable=True)
+    if name in FLAG_MEASURES:
+        return Column(name, Boolean, nullable=False)
+    if name == "failure":
+        return Column(name, Text, nullable=True)
+    return Column(name, Text, nullable=False)  # final_pose, as a JSON list
 
-    Float measures are nullable because SQLite stores NaN as NULL; the store reads NULL
-    back as NaN. Measure keys without a column of their own are kept in ``extra``.
+
+class EvaluationModel(Base):
+    """The measures of a robot's evaluation (one per robot), a column per measure.
+
+    The columns are derived from :data:`revolt.measures.MEASURE_NAMES`; ``extra`` keeps, as
+    JSON, facts about the evaluation that are not measures (its cost, whether it was
+    simulated or reused).
     """
 
-    __tablename__ = "evaluation"
+    __table__ = Table(
+        "evaluation",
+        Base.metadata,
+        Column("robot_id", String(200), ForeignKey("robot.id"), primary_key=True),
+        *(_measure_column(name) for name in MEASURE_NAMES),
+        Column("extra", Text, nullable=False, default="{}"),
+    )
 
-    robot_id: Mapped[str] = mapped_column(ForeignKey("robot.id"), primary_key=True)
-    speed: Mapped[float | None] = mapped_column(Float, nullable=True)
-    remaining_charge: Mapped[float | None] = mapped_column(Float, nullable=True)
-    energy: Mapped[float | None] = mapped_column(Float, nullable=True)
-    balance: Mapped[float | None] = mapped_column(Float, nullable=True)
-    lifetime: Mapped[float | None] = mapped_column(Float, nullable=True)
-    depleted: Mapped[bool] = mapped_column(Boolean)
-    valid: Mapped[bool] = mapped_column(Boolean)
-    failure: Mapped[str | None] = mapped_column(Text, nullable=True)
-    final_pose: Mapped[str] = mapped_column(Text)
-    extra: Mapped[str] = mapped_column(Text, default="{}")
+
+class PlatformModel(Base):
+    """What an experiment was created on: revolt, Python, numpy and engine versions.
+
+    A table of its own, added beside the others, so that databases written before it
+    existed open unchanged (they simply have no platform record).
+    """
+
+    __tablename__ = "platform"
+
+    experiment_id: Mapped[int] = mapped_column(ForeignKey("experiment.id"), primary_key=True)
+    info: Mapped[str] = mapped_column(Text)
 
 
 class PopulationModel(Base):

@@ -6,8 +6,10 @@ from dataclasses import dataclass, field
 from datetime import datetime
 from typing import Any
 
+from revolt.config import ExperimentConfig
+from revolt.measures import Measures
+
 __all__ = [
-    "MEASURE_KEYS",
     "RUN_STATUSES",
     "ExperimentRecord",
     "RobotRecord",
@@ -16,19 +18,6 @@ __all__ = [
     "RunRecord",
     "robot_id",
 ]
-
-# Measures that have a column of their own; any other key is kept as JSON beside them.
-MEASURE_KEYS = (
-    "speed",
-    "remaining_charge",
-    "energy",
-    "balance",
-    "lifetime",
-    "depleted",
-    "valid",
-    "failure",
-    "final_pose",
-)
 
 RUN_STATUSES = ("running", "finished", "interrupted", "failed")
 
@@ -46,28 +35,36 @@ def robot_id(experiment: str, repetition: int, generation: int, index: int) -> s
 class RobotRow:
     """One evaluated individual as stored: what a resume, an export or a replay needs.
 
-    ``measures`` has the keys of :data:`MEASURE_KEYS` (plus any extra keys the evaluation
-    produced); ``descriptors`` are the body's morphological descriptors.
+    ``descriptors`` are the body's morphological descriptors (the robot's, not the
+    evaluation's); ``extra`` holds facts about the evaluation that are not measures of
+    the robot (what it cost, whether it was simulated or reused).
     """
 
     id: str
     genotype_json: str
     parents: tuple[str, ...]
     born: int
+    measures: Measures
     descriptors: dict[str, float] = field(default_factory=dict)
-    measures: dict[str, Any] = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class ExperimentRecord:
-    """A stored experiment with the resolved config it was created with."""
+    """A stored experiment with the resolved config it was created with.
+
+    ``config`` is parsed once, when the record is read; ``version`` is the revolt version
+    that created the experiment and ``platform`` what it ran on (engine and library
+    versions; empty for databases older than that record).
+    """
 
     id: int
     name: str
     formulation: str
-    config: dict[str, Any]
+    config: ExperimentConfig
     version: str
     created: datetime
+    platform: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -86,13 +83,16 @@ class RunRecord:
 
 @dataclass(frozen=True)
 class RobotRecord:
-    """A robot together with where it comes from and its experiment's config (for replay)."""
+    """A robot together with where it comes from and its experiment (for replay)."""
 
     row: RobotRow
-    experiment: str
-    formulation: str
+    experiment: ExperimentRecord
     repetition: int
-    config: dict[str, Any]
+
+    @property
+    def config(self) -> ExperimentConfig:
+        """The resolved config the robot was evaluated with."""
+        return self.experiment.config
 
 
 @dataclass(frozen=True)

@@ -24,19 +24,29 @@ from sqlalchemy import func, insert, select
 from sqlalchemy.exc import IntegrityError, SQLAlchemyError
 from sqlalchemy.orm import Session
 
-from revolt.errors import RevoltError, StoreError, UsageError
+from revolt import __version__
+from revolt.config import ExperimentConfig
+from revolt.errors import ConfigError, RevoltError, StoreError, UsageError
+from revolt.measures import (
+    FLAG_MEASURES,
+    FLOAT_MEASURES,
+    MEASURE_NAMES,
+    Measures,
+    quartiles,
+    valid_mask,
+)
 from revolt.store import frames
 from revolt.store.engine import Engines, connect
 from revolt.store.models import (
     EvaluationModel,
     ExperimentModel,
     GenerationModel,
+    PlatformModel,
     PopulationModel,
     RobotModel,
     RunModel,
 )
 from revolt.store.records import (
-    MEASURE_KEYS,
     RUN_STATUSES,
     ExperimentRecord,
     RobotRecord,
@@ -45,11 +55,12 @@ from revolt.store.records import (
     RunRecord,
 )
 
-__all__ = ["DEFAULT_DATABASE", "Store", "open_store"]
+__all__ = ["BEST_BY", "DEFAULT_DATABASE", "Store", "open_store"]
 
 DEFAULT_DATABASE = "results.db"
+#: What :meth:`Store.best_robot` can rank by; the other objective breaks ties.
+BEST_BY = ("speed", "charge")
 _MAX_SEED = 2**63 - 1
-_FLOAT_MEASURES = ("speed", "remaining_charge", "energy", "balance", "lifetime")
 
 
 def open_store(url_or_path: str | Path = DEFAULT_DATABASE, create: bool = True) -> Store:
@@ -93,19 +104,29 @@ class Store:
     # --- experiments and runs --------------------------------------------------------------
 
     def create_experiment(
-        self, name: str, formulation: str, config: Mapping[str, Any], version: str
+        self,
+        config: ExperimentConfig,
+        version: str = __version__,
+        platform: Mapping[str, str] | None = None,
     ) -> int:
-        """Store a new experiment with its resolved config; return its id."""
+        """Store a new experiment with its resolved science config; return its id.
+
+        ``platform`` (engine and library versions, see :mod:`revolt.versions`) is kept
+        beside it, so a later replay can name what changed when results differ.
+        """
+        name = config.name
         model = ExperimentModel(
             name=name,
-            formulation=formulation,
-            config=json.dumps(config, sort_keys=True),
+            formulation=config.formulation,
+            config=json.dumps(config.science_dict(), sort_keys=True),
             version=version,
             created=_now(),
         )
         with self._writing(f"experiment {name!r} already exists in {self.label}") as session:
             session.add(model)
             session.flush()
+            if platform:
+                session.add(PlatformModel(experiment_id=model.id, info=json.dumps(platform)))
             return model.id
 
     def find_experiment(self, name: str) -> ExperimentRecord | None:
@@ -114,16 +135,16 @@ class Store:
             model = session.scalars(
                 select(ExperimentModel).where(ExperimentModel.name == name)
             ).first()
-            return None if model is None else _experiment_record(model)
+            return None if model is None else self._experiment_record(session, model)
 
     def experiments(self) -> list[ExperimentRecord]:
         """Every stored experiment, by name."""
         with self._reading() as session:
             models = session.scalars(select(ExperimentModel).order_by(ExperimentModel.name))
-            return [_experiment_record(model) for model in models]
+            return [self._experiment_record(session, model) for model in models]
 
-    def experiment_configs(self) -> dict[str, dict[str, Any]]:
-        """``{experiment name: stored config dict}`` for every experiment."""
+    def experiment_configs(self) -> dict[str, ExperimentConfig]:
+        """``{experiment name: its resolved config}`` for every experiment."""
         return {record.name: record.config for record in self.experiments()}
 
     def create_run(self, experiment_id: int, repetition: int, seed: int) -> int:
@@ -209,7 +230,7 @@ class Store:
                     f"run {run_id}: generation {index} saved out of order, expected {expected}"
                 )
             _insert_robots(s, run_id, index, new_robots)
-            speeds, charges = self._member_measures(s, run_id, index, population)
+            speed, charge = self._member_quartiles(s, run_id, index, population)
             if population:
                 s.execute(insert(PopulationModel), _population_rows(run_id, index, population))
             s.execute(
@@ -219,9 +240,9 @@ class Store:
                         "run_id": run_id,
                         "index": index,
                         "hypervolume": _optional_float(hypervolume),
-                        "median_speed": _median(speeds),
-                        "median_charge": _median(charges),
-                        "best_speed": _best(speeds),
+                        "median_speed": speed["median"],
+                        "median_charge": charge["median"],
+                        "best_speed": speed["max"],
                         "stats": json.dumps(stats, sort_keys=True),
                         "wall_time": float(wall_time),
                         "evaluations": int(evaluations),
@@ -246,7 +267,7 @@ class Store:
             query = (
                 select(RobotModel, EvaluationModel)
                 .join(PopulationModel, PopulationModel.robot_id == RobotModel.id)
-                .join(EvaluationModel, EvaluationModel.robot_id == RobotModel.id)
+                .join(EvaluationModel, _evaluation_column("robot_id") == RobotModel.id)
                 .where(PopulationModel.run_id == run_id, PopulationModel.generation == last)
                 .order_by(PopulationModel.position)
             )
@@ -257,7 +278,7 @@ class Store:
         with self._reading() as session:
             query = (
                 select(RobotModel, EvaluationModel, RunModel, ExperimentModel)
-                .join(EvaluationModel, EvaluationModel.robot_id == RobotModel.id)
+                .join(EvaluationModel, _evaluation_column("robot_id") == RobotModel.id)
                 .join(RunModel, RunModel.id == RobotModel.run_id)
                 .join(ExperimentModel, ExperimentModel.id == RunModel.experiment_id)
                 .where(RobotModel.id == robot_id)
@@ -268,18 +289,63 @@ class Store:
             robot, evaluation, run, experiment = found
             return RobotRecord(
                 row=_robot_row(robot, evaluation),
-                experiment=experiment.name,
-                formulation=experiment.formulation,
+                experiment=self._experiment_record(session, experiment),
                 repetition=run.repetition,
-                config=json.loads(experiment.config),
             )
+
+    def best_robot(self, experiment: str | None = None, by: str = "speed") -> str:
+        """The id of the top robot of the last generation of every repetition.
+
+        ``by`` is ``speed`` (ties broken by remaining charge) or ``charge`` (ties broken
+        by speed); remaining ties go to the smallest id. ``experiment`` may be left out
+        only when the database holds a single experiment. Invalid robots never win.
+        """
+        if by not in BEST_BY:
+            raise ConfigError("by", f"one of {', '.join(BEST_BY)} (got {by!r})")
+        found = self._chosen_experiment(experiment)
+        members: list[RobotRow] = []
+        for run in self.runs(found.id):
+            last = self.last_generation(run.id)
+            if last is not None:
+                members.extend(last[1])
+        mask = valid_mask([row.measures for row in members])
+        ranked = [row for row, ok in zip(members, mask, strict=True) if ok]
+        if not ranked:
+            raise UsageError(
+                f"experiment {found.name!r} has no valid robot in a stored last generation"
+            )
+        primary, secondary = ("speed", "remaining_charge")
+        if by == "charge":
+            primary, secondary = secondary, primary
+        ranked.sort(
+            key=lambda r: (-getattr(r.measures, primary), -getattr(r.measures, secondary), r.id)
+        )
+        return ranked[0].id
+
+    def _chosen_experiment(self, name: str | None) -> ExperimentRecord:
+        if name is not None:
+            found = self.find_experiment(name)
+            if found is None:
+                known = ", ".join(e.name for e in self.experiments()) or "none"
+                raise UsageError(f"no experiment {name!r} in {self.label}; stored: {known}")
+            return found
+        stored = self.experiments()
+        if not stored:
+            raise UsageError(f"{self.label} holds no experiment")
+        if len(stored) > 1:
+            names = ", ".join(e.name for e in stored)
+            raise ConfigError(
+                "experiment", f"{self.label} holds several experiments ({names}): choose one"
+            )
+        return stored[0]
 
     # --- overviews and frames --------------------------------------------------------------
 
     def runs_overview(self) -> list[RunOverview]:
         """One entry per run (and per experiment without runs), for ``revolt runs``."""
+        configs = self.experiment_configs()
         with self._reading() as session:
-            return frames.runs_overview(session)
+            return frames.runs_overview(session, configs)
 
     def export_frame(self, experiments: Sequence[str] | None = None) -> pd.DataFrame:
         """One tidy row per evaluated robot; descriptors expanded to columns."""
@@ -326,25 +392,49 @@ class Store:
             raise UsageError(f"no run with id {run_id} in {self.label}")
         return run
 
-    def _member_measures(
+    def _member_quartiles(
         self, session: Session, run_id: int, index: int, population: Sequence[str]
-    ) -> tuple[list[float], list[float]]:
-        """Speeds and charges of the members, checking each is a robot of this run."""
+    ) -> tuple[dict[str, float | None], dict[str, float | None]]:
+        """Quartiles of the valid members' speed and charge (the evolution's statistics),
+        checking that each member is a robot of this run."""
+        columns = ("valid", "speed", "remaining_charge", "energy")
         query = (
-            select(RobotModel.id, EvaluationModel.speed, EvaluationModel.remaining_charge)
-            .join(EvaluationModel, EvaluationModel.robot_id == RobotModel.id)
+            select(RobotModel.id, *(_evaluation_column(c) for c in columns))
+            .join(EvaluationModel, _evaluation_column("robot_id") == RobotModel.id)
             .where(RobotModel.run_id == run_id, RobotModel.id.in_(set(population)))
         )
-        found = {rid: (speed, charge) for rid, speed, charge in session.execute(query)}
+        found = {row[0]: row[1:] for row in session.execute(query)}
         missing = [rid for rid in population if rid not in found]
         if missing:
             raise StoreError(
                 f"run {run_id}: generation {index} lists robots that are not stored in this "
                 f"run: {', '.join(missing[:5])}"
             )
-        speeds = [_nan_if_none(found[rid][0]) for rid in population]
-        charges = [_nan_if_none(found[rid][1]) for rid in population]
-        return speeds, charges
+        members = pd.DataFrame([found[rid] for rid in population], columns=list(columns))
+        valid = members[valid_mask(members)] if len(members) else members
+        return quartiles(valid["speed"]), quartiles(valid["remaining_charge"])
+
+    def _experiment_record(self, session: Session, model: ExperimentModel) -> ExperimentRecord:
+        info = session.get(PlatformModel, model.id) if self._engines.has_platform else None
+        return ExperimentRecord(
+            id=model.id,
+            name=model.name,
+            formulation=model.formulation,
+            config=self._parsed_config(model),
+            version=model.version,
+            created=model.created,
+            platform={} if info is None else dict(json.loads(info.info)),
+        )
+
+    def _parsed_config(self, model: ExperimentModel) -> ExperimentConfig:
+        """The stored config, parsed; one this revolt cannot read is refused by version."""
+        try:
+            return ExperimentConfig.from_stored(json.loads(model.config))
+        except (ConfigError, ValueError) as exc:
+            raise StoreError(
+                f"experiment {model.name!r} in {self.label} was written by revolt "
+                f"{model.version} and cannot be read by revolt {__version__} ({exc})"
+            ) from None
 
     def _experiment_ids(self, session: Session, names: Sequence[str] | None) -> list[int] | None:
         if names is None:
@@ -388,43 +478,36 @@ def _robot_values(run_id: int, born: int, ordinal: int, row: RobotRow) -> dict[s
     }
 
 
+def _evaluation_column(name: str) -> Any:
+    return EvaluationModel.__table__.c[name]
+
+
 def _evaluation_values(row: RobotRow) -> dict[str, Any]:
     measures = row.measures
-    missing = [key for key in MEASURE_KEYS if key not in measures]
-    if missing:
-        raise ValueError(f"robot {row.id}: measures lack {', '.join(missing)}")
-    values: dict[str, Any] = {key: float(measures[key]) for key in _FLOAT_MEASURES}
+    values: dict[str, Any] = {name: float(getattr(measures, name)) for name in FLOAT_MEASURES}
+    values.update({name: bool(getattr(measures, name)) for name in FLAG_MEASURES})
     values.update(
         robot_id=row.id,
-        depleted=bool(measures["depleted"]),
-        valid=bool(measures["valid"]),
-        failure=None if measures["failure"] is None else str(measures["failure"]),
-        final_pose=json.dumps(_plain(measures["final_pose"])),
-        extra=json.dumps({k: _plain(v) for k, v in measures.items() if k not in MEASURE_KEYS}),
+        failure=None if measures.failure is None else str(measures.failure),
+        final_pose=json.dumps(_plain(measures.final_pose)),
+        extra=json.dumps(_plain(row.extra)),
     )
     return values
 
 
 def _robot_row(robot: RobotModel, evaluation: EvaluationModel) -> RobotRow:
-    measures: dict[str, Any] = {
-        "speed": _nan_if_none(evaluation.speed),
-        "remaining_charge": _nan_if_none(evaluation.remaining_charge),
-        "energy": _nan_if_none(evaluation.energy),
-        "balance": _nan_if_none(evaluation.balance),
-        "lifetime": _nan_if_none(evaluation.lifetime),
-        "depleted": bool(evaluation.depleted),
-        "valid": bool(evaluation.valid),
-        "failure": evaluation.failure,
-        "final_pose": json.loads(evaluation.final_pose),
-    }
-    measures.update(json.loads(evaluation.extra))
+    stored = {name: getattr(evaluation, name) for name in MEASURE_NAMES}
+    for name in FLOAT_MEASURES:
+        stored[name] = _nan_if_none(stored[name])
+    stored["final_pose"] = json.loads(stored["final_pose"])
     return RobotRow(
         id=robot.id,
         genotype_json=robot.genotype,
         parents=tuple(json.loads(robot.parents)),
         born=robot.born,
+        measures=Measures.from_dict(stored),
         descriptors=json.loads(robot.descriptors),
-        measures=measures,
+        extra=json.loads(getattr(evaluation, "extra")),  # noqa: B009 (a derived column)
     )
 
 
@@ -433,17 +516,6 @@ def _population_rows(run_id: int, index: int, population: Sequence[str]) -> list
         {"run_id": run_id, "generation": index, "position": position, "robot_id": rid}
         for position, rid in enumerate(population)
     ]
-
-
-def _experiment_record(model: ExperimentModel) -> ExperimentRecord:
-    return ExperimentRecord(
-        id=model.id,
-        name=model.name,
-        formulation=model.formulation,
-        config=json.loads(model.config),
-        version=model.version,
-        created=model.created,
-    )
 
 
 def _run_record(model: RunModel) -> RunRecord:
@@ -470,16 +542,6 @@ def _plain(value: Any) -> Any:
     if isinstance(value, list | tuple):
         return [_plain(v) for v in value]
     return value
-
-
-def _median(values: Sequence[float]) -> float | None:
-    finite = [v for v in values if not math.isnan(v)]
-    return float(np.median(finite)) if finite else None
-
-
-def _best(values: Sequence[float]) -> float | None:
-    finite = [v for v in values if not math.isnan(v)]
-    return max(finite) if finite else None
 
 
 def _optional_float(value: float | None) -> float | None:

@@ -1,11 +1,10 @@
 """Evaluate batches of robots on a Ray cluster, with the process pool's guarantees.
 
 :class:`RayExecutor` gives the evolution the same ``map`` as
-:class:`revolt.sim.pool.EvaluationPool`: measures in input order, every task answered. A
-task is a Ray remote function call; Ray reuses its worker processes, so each one keeps
-its own PyBullet client (:func:`revolt.sim.get_world` reuses it per process). Evaluation
-is a pure function of the task, which is why the same seed gives the same results here as
-on the pool.
+:class:`revolt.executors.EvaluationPool`: answers in input order, every job answered. A
+job is a Ray remote function call; Ray reuses its worker processes, so each one keeps
+its own engine clients. Simulation is a pure function of the job, which is why the same
+seed gives the same results here as on the pool.
 
 At most one task per cluster CPU is in flight, so a task's clock starts when it starts
 running, not when it joins a queue. A task that runs past ``timeout`` is cancelled (its
@@ -21,15 +20,21 @@ from __future__ import annotations
 import logging
 import os
 import time
-from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from types import TracebackType
 from typing import Any
 
-from revolt.config import ExecutorSettings
 from revolt.errors import ConfigError, RevoltError, UsageError
-from revolt.sim.measures import Measures
-from revolt.sim.pool import RETRIES, EvalTask, EvaluateFn, evaluate_task, run_safely, task_failed
+from revolt.executors.settings import ExecutorSettings
+from revolt.executors.task import (
+    EvaluateFn,
+    Ledger,
+    OnResult,
+    Simulated,
+    run_safely,
+    simulate_job,
+)
+from revolt.sim import Job
 
 __all__ = ["RayExecutor"]
 
@@ -37,10 +42,10 @@ _INSTALL_HINT = "the Ray executor needs ray: pip install 'revolt[ray]'"
 
 
 def _warm_worker() -> int:
-    """Import the simulation and open its PyBullet client in a Ray worker process."""
-    from revolt.sim.world import get_world
+    """Import the simulation and open its engines in a Ray worker process."""
+    from revolt.sim import warm_up
 
-    get_world()
+    warm_up()
     return os.getpid()
 
 
@@ -53,7 +58,7 @@ def _import_ray() -> Any:
 
 
 class RayExecutor:
-    """Evaluate batches of :class:`EvalTask` on Ray; a context manager.
+    """Simulate batches of jobs on Ray; a context manager.
 
     Without ``settings.address`` a local cluster with ``settings.workers`` CPUs starts on
     entry and stops on exit. With an address (``"auto"``, ``"HOST:6379"`` or
@@ -62,7 +67,7 @@ class RayExecutor:
     is and left running. ``evaluate_fn`` must be importable on the workers.
     """
 
-    def __init__(self, settings: ExecutorSettings, evaluate_fn: EvaluateFn = evaluate_task) -> None:
+    def __init__(self, settings: ExecutorSettings, evaluate_fn: EvaluateFn = simulate_job) -> None:
         if settings.address is None and settings.workers < 1:
             problem = f"at least 1 for the Ray executor (got {settings.workers})"
             raise ConfigError("workers", problem)
@@ -133,50 +138,38 @@ class RayExecutor:
         cpus = self._ray.cluster_resources().get("CPU", 1)
         return max(1, int(cpus))
 
-    def map(
-        self,
-        tasks: Sequence[EvalTask],
-        on_result: Callable[[int, Measures], None] | None = None,
-    ) -> list[Measures]:
-        """Evaluate all tasks; ``on_result(index, measures)`` is called as each finishes."""
-        if not tasks:
+    def map(self, jobs: Sequence[Job], on_result: OnResult | None = None) -> list[Simulated]:
+        """Simulate all jobs; ``on_result(index, answer)`` is called as each finishes."""
+        if not jobs:
             return []
         self.start()
-        return _RayBatch(self, list(tasks), on_result).run()
+        return _RayBatch(self, Ledger(jobs, on_result)).run()
 
 
 class _RayBatch:
     """One call of :meth:`RayExecutor.map`: submit, wait, recover."""
 
-    def __init__(
-        self,
-        executor: RayExecutor,
-        tasks: list[EvalTask],
-        on_result: Callable[[int, Measures], None] | None,
-    ) -> None:
+    def __init__(self, executor: RayExecutor, ledger: Ledger) -> None:
         self.executor = executor
         self.ray = executor._ray
         self.slots = executor.slots()
-        self.tasks = tasks
-        self.on_result = on_result
-        self.pending = deque(range(len(tasks)))
-        self.attempts = [0] * len(tasks)
-        self.results: list[Measures | None] = [None] * len(tasks)
-        self.running: dict[Any, tuple[int, float]] = {}  # ref -> (task index, start time)
-        self.done = 0
+        self.ledger = ledger
+        self.running: dict[Any, tuple[int, float]] = {}  # ref -> (job index, start time)
 
-    def run(self) -> list[Measures]:
-        while self.done < len(self.tasks):
-            while self.pending and len(self.running) < self.slots:
-                self._submit(self.pending.popleft())
+    def run(self) -> list[Simulated]:
+        ledger = self.ledger
+        while not ledger.complete:
+            while ledger.pending and len(self.running) < self.slots:
+                self._submit(ledger.take())
             ready, _ = self.ray.wait(list(self.running), num_returns=1, timeout=self._wait())
             for ref in ready:
                 self._collect(ref)
             self._cancel_overdue()
-        return [m for m in self.results if m is not None]
+        return ledger.answers()
 
     def _submit(self, index: int) -> None:
-        ref = self.executor._remote.remote(self.executor.evaluate_fn, self.tasks[index])
+        job = self.ledger.jobs[index]
+        ref = self.executor._remote.remote(self.executor.evaluate_fn, job)
         self.running[ref] = (index, time.monotonic())
 
     def _wait(self) -> float | None:
@@ -188,12 +181,12 @@ class _RayBatch:
     def _collect(self, ref: Any) -> None:
         index, _ = self.running.pop(ref)
         try:
-            measures = self.ray.get(ref)
+            answer = self.ray.get(ref)
         except self.ray.exceptions.RayError as exc:
             # The worker died (segfault, os._exit, out of memory) or the node was lost.
-            self._retry_or_fail(index, f"worker crashed ({type(exc).__name__})")
+            self.ledger.lost(index, f"worker crashed ({type(exc).__name__})")
             return
-        self._finish(index, measures)
+        self.ledger.finish(index, answer)
 
     def _cancel_overdue(self) -> None:
         timeout = self.executor.settings.timeout
@@ -203,17 +196,4 @@ class _RayBatch:
                 # force=True kills the worker process: a hung simulation never returns.
                 self.ray.cancel(ref, force=True)
                 del self.running[ref]
-                self._retry_or_fail(index, f"timed out after {timeout:g} s")
-
-    def _retry_or_fail(self, index: int, reason: str) -> None:
-        self.attempts[index] += 1
-        if self.attempts[index] <= RETRIES:
-            self.pending.appendleft(index)
-            return
-        self._finish(index, task_failed(self.tasks[index], f"{reason}, retried {RETRIES}x"))
-
-    def _finish(self, index: int, measures: Measures) -> None:
-        self.results[index] = measures
-        self.done += 1
-        if self.on_result is not None:
-            self.on_result(index, measures)
+                self.ledger.lost(index, f"timed out after {timeout:g} s")

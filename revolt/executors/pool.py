@@ -1,9 +1,9 @@
-"""Evaluate batches of robots on worker processes that survive crashes and hangs.
+"""Simulate batches of robots on worker processes that survive crashes and hangs.
 
-Each worker is a spawned process with its own PyBullet client, fed one task at a time
+Each worker is a spawned process with its own engine clients, fed one job at a time
 (chunksize 1, so a slow robot never holds others back) over a pipe. A worker that dies
-(segfault, ``os._exit``) or runs past ``timeout`` seconds on one evaluation is killed and
-replaced; its task is retried once and then recorded as failed measures (``valid``
+(segfault, ``os._exit``) or runs past ``timeout`` seconds on one job is killed and
+replaced; its job is retried once and then recorded as failed measures (``valid``
 False, the reason in ``failure``), so a batch always completes.
 
 ``workers=0`` evaluates in the calling process: handy for debugging and profiling, but a
@@ -14,93 +14,51 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing as mp
-import shutil
 import signal
 import time
-from collections import deque
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from multiprocessing.connection import Connection, wait
 from types import TracebackType
 from typing import Any
 
-from revolt.body import BodyLimits, descriptors, develop
 from revolt.errors import ConfigError, RevoltError
-from revolt.genotype import from_json
-from revolt.sim.evaluate import evaluate
-from revolt.sim.measures import Measures, failed
-from revolt.sim.settings import SimSettings
-from revolt.sim.world import get_world, scratch_dir
+from revolt.executors.task import (
+    EvaluateFn,
+    Ledger,
+    OnResult,
+    Simulated,
+    run_safely,
+    simulate_job,
+)
+from revolt.sim import Job, warm_up
+from revolt.sim.engine import remove_scratch
 
-#: Retries of a task whose worker crashed or hung, before it is recorded as failed.
-RETRIES = 1
-#: What a worker sends once it can take tasks.
+__all__ = ["READY", "EvaluationPool"]
+
+#: What a worker sends once it can take jobs.
 READY = "ready"
 
 
-@dataclass(frozen=True)
-class EvalTask:
-    """One evaluation to run: a genotype's JSON form and how to develop and simulate it."""
-
-    genotype_json: str
-    settings: SimSettings
-    limits: BodyLimits
-    iterations: int = 3  # L-system rewriting iterations (GenotypeSettings.iterations)
-
-
-EvaluateFn = Callable[[EvalTask], Measures]
-
-
-def evaluate_task(task: EvalTask) -> Measures:
-    """The default work of a worker: :func:`revolt.sim.evaluate` on one task."""
-    return evaluate(task.genotype_json, task.settings, task.limits, task.iterations)
-
-
-def task_failed(task: EvalTask, reason: str) -> Measures:
-    """Failed measures for ``task``, keeping its body's descriptors when it develops.
-
-    A failed robot still has a body: the analysis counts its joints and bricks like any
-    other member of the population. A genotype that cannot even develop keeps none.
-    """
-    try:
-        robot = develop(from_json(task.genotype_json), task.limits, task.iterations)
-        body: dict[str, float] | None = descriptors(robot.body)
-    except Exception:
-        body = None
-    return failed(reason, task.settings.capacity, descriptors=body)
-
-
-def run_safely(evaluate_fn: EvaluateFn, task: EvalTask) -> Measures:
-    """Run one task; a Python exception becomes failed measures instead of a crash.
-
-    Exceptions are deterministic for the same input, so they are not retried.
-    """
-    try:
-        return evaluate_fn(task)
-    except Exception as exc:
-        return task_failed(task, f"error: {type(exc).__name__}: {exc}")
-
-
 def _worker_main(conn: Connection, evaluate_fn: EvaluateFn) -> None:
-    """A worker's loop: receive ``(index, task)``, send back ``(index, measures)``.
+    """A worker's loop: receive ``(index, job)``, send back ``(index, answer)``.
 
-    It first opens its PyBullet client and says it is ready, so that neither start-up
-    nor the client's creation counts against the first evaluation's timeout.
+    It first opens its engines and says it is ready, so that neither start-up nor the
+    clients' creation counts against the first evaluation's timeout.
     """
     # Ctrl-C reaches the whole process group; the parent alone decides what stops.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    get_world()
+    warm_up()
     conn.send(READY)
     while True:
         message = conn.recv()
         if message is None:
             return
-        index, task = message
-        conn.send((index, run_safely(evaluate_fn, task)))
+        index, job = message
+        conn.send((index, run_safely(evaluate_fn, job)))
 
 
 class _Worker:
-    """A worker process, its end of the pipe and the task it is running, if any."""
+    """A worker process, its end of the pipe and the job it is running, if any."""
 
     def __init__(self, context: Any, evaluate_fn: EvaluateFn) -> None:
         self.conn, child = mp.Pipe(duplex=True)
@@ -113,10 +71,10 @@ class _Worker:
         self.task: int | None = None
         self.started = 0.0
 
-    def send(self, index: int, task: EvalTask) -> None:
+    def send(self, index: int, job: Job) -> None:
         self.task = index
         self.started = time.monotonic()
-        self.conn.send((index, task))
+        self.conn.send((index, job))
 
     def stop(self) -> None:
         """Ask the worker to leave; kill it if it does not within a second."""
@@ -133,14 +91,14 @@ class _Worker:
         self.conn.close()
         if self.process.pid is not None:
             # A killed worker (and any multiprocessing child) skips atexit handlers.
-            shutil.rmtree(scratch_dir(self.process.pid), ignore_errors=True)
+            remove_scratch(self.process.pid)
 
 
 class EvaluationPool:
-    """Evaluate batches of :class:`EvalTask` on ``workers`` processes; a context manager.
+    """Simulate batches of jobs on ``workers`` processes; a context manager.
 
     ``timeout`` (s, or None for no limit) bounds one evaluation's wall time.
-    ``evaluate_fn`` is what a worker runs on a task; it must be a module-level function
+    ``evaluate_fn`` is what a worker runs on a job; it must be a module-level function
     (it is pickled to the workers). Results come back in input order.
     """
 
@@ -148,7 +106,7 @@ class EvaluationPool:
         self,
         workers: int,
         timeout: float | None = None,
-        evaluate_fn: EvaluateFn = evaluate_task,
+        evaluate_fn: EvaluateFn = simulate_job,
     ) -> None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
             raise ConfigError("workers", f"must be an integer >= 0 (got {workers!r})")
@@ -192,21 +150,16 @@ class EvaluationPool:
         """Process ids of the current workers (to watch their memory)."""
         return [w.process.pid for w in self._pool if w.process.pid is not None]
 
-    def map(
-        self,
-        tasks: Sequence[EvalTask],
-        on_result: Callable[[int, Measures], None] | None = None,
-    ) -> list[Measures]:
-        """Evaluate all tasks; ``on_result(index, measures)`` is called as each finishes."""
+    def map(self, jobs: Sequence[Job], on_result: OnResult | None = None) -> list[Simulated]:
+        """Simulate all jobs; ``on_result(index, answer)`` is called as each finishes."""
+        ledger = Ledger(jobs, on_result)
         if self.workers == 0:
-            results = []
-            for index, task in enumerate(tasks):
-                results.append(run_safely(self.evaluate_fn, task))
-                if on_result is not None:
-                    on_result(index, results[-1])
-            return results
+            while ledger.pending:
+                index = ledger.take()
+                ledger.finish(index, run_safely(self.evaluate_fn, ledger.jobs[index]))
+            return ledger.answers()
         self._start()
-        return _Batch(self, list(tasks), on_result).run()
+        return _Batch(self, ledger).run()
 
 
 def _positive_number(value: object) -> bool:
@@ -217,40 +170,31 @@ def _positive_number(value: object) -> bool:
 class _Batch:
     """One call of :meth:`EvaluationPool.map`: dispatch, collect, recover."""
 
-    def __init__(
-        self,
-        pool: EvaluationPool,
-        tasks: list[EvalTask],
-        on_result: Callable[[int, Measures], None] | None,
-    ) -> None:
+    def __init__(self, pool: EvaluationPool, ledger: Ledger) -> None:
         self.pool = pool
-        self.tasks = tasks
-        self.on_result = on_result
-        self.pending = deque(range(len(tasks)))
-        self.attempts = [0] * len(tasks)
-        self.results: list[Measures | None] = [None] * len(tasks)
-        self.done = 0
+        self.ledger = ledger
 
-    def run(self) -> list[Measures]:
-        while self.done < len(self.tasks):
+    def run(self) -> list[Simulated]:
+        while not self.ledger.complete:
             self._dispatch()
             watched = [w for w in self.pool._pool if w.task is not None or not w.ready]
             handles = [w.conn for w in watched] + [w.process.sentinel for w in watched]
             ready = wait(handles, self._wait())
             for worker in watched:
                 self._collect(worker, ready)
-        return [m for m in self.results if m is not None]
+        return self.ledger.answers()
 
     def _dispatch(self) -> None:
+        ledger = self.ledger
         for worker in list(self.pool._pool):
-            if worker.ready and worker.task is None and self.pending:
-                index = self.pending.popleft()
+            if worker.ready and worker.task is None and ledger.pending:
+                index = ledger.take()
                 try:
-                    worker.send(index, self.tasks[index])
+                    worker.send(index, ledger.jobs[index])
                 except OSError:  # BrokenPipeError, ConnectionResetError
-                    # It died while idle: the task never ran, so it goes back to the queue
+                    # It died while idle: the job never ran, so it goes back to the queue
                     # without using up its retry, and a fresh worker takes the place.
-                    self.pending.appendleft(index)
+                    ledger.give_back(index)
                     self._replace(worker)
 
     def _wait(self) -> float | None:
@@ -273,9 +217,9 @@ class _Batch:
             if message == READY:
                 worker.ready = True
                 return
-            index, measures = message
+            index, answer = message
             worker.task = None
-            self._finish(index, measures)
+            self.ledger.finish(index, answer)
         elif worker.process.sentinel in ready or not worker.process.is_alive():
             worker.process.join(timeout=1.0)
             self._lost(worker, f"worker crashed (exit code {worker.process.exitcode})")
@@ -289,27 +233,17 @@ class _Batch:
         return time.monotonic() - worker.started >= timeout
 
     def _lost(self, worker: _Worker, reason: str) -> None:
-        """Replace the worker; retry its task once, then record it as failed."""
+        """Replace the worker; the ledger retries its job once, then records it as failed."""
         index = worker.task
         if index is None:
             worker.kill()
-            # It died before taking any task: a broken installation, not a robot.
+            # It died before taking any job: a broken installation, not a robot.
             raise RevoltError(f"an evaluation worker could not start: {reason}")
         self._replace(worker)
-        self.attempts[index] += 1
-        if self.attempts[index] <= RETRIES:
-            self.pending.appendleft(index)
-            return
-        self._finish(index, task_failed(self.tasks[index], f"{reason}, retried {RETRIES}x"))
+        self.ledger.lost(index, reason)
 
     def _replace(self, worker: _Worker) -> None:
         """Kill ``worker`` and start a fresh one in its place."""
         worker.kill()
         pool = self.pool
         pool._pool[pool._pool.index(worker)] = _Worker(pool._context, pool.evaluate_fn)
-
-    def _finish(self, index: int, measures: Measures) -> None:
-        self.results[index] = measures
-        self.done += 1
-        if self.on_result is not None:
-            self.on_result(index, measures)

@@ -1,0 +1,193 @@
+"""What one evaluation measures: declared once, here, for every part that reads measures.
+
+The simulation fills a :class:`Measures`; evolution ranks by its objectives; the store
+gives each field a column and the analysis a frame column. All of them derive their lists
+from the dataclass below (:data:`MEASURE_NAMES`, :data:`FLOAT_MEASURES`,
+:data:`FLAG_MEASURES`), decide validity with :func:`is_valid` / :func:`valid_mask`, and
+summarise with :func:`quartiles`, so a new measure or another notion of validity is a
+change in one place.
+
+A robot's body descriptors are not measures: they belong to the robot (its developed
+body), and the store keeps them beside the measures, not in them.
+"""
+
+from __future__ import annotations
+
+import math
+import typing
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, fields
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from revolt.errors import RevoltError
+
+__all__ = [
+    "FLAG_MEASURES",
+    "FLOAT_MEASURES",
+    "MEASURE_NAMES",
+    "QUARTILES",
+    "REST_POSE",
+    "Measures",
+    "MeasuresLike",
+    "Pose",
+    "is_valid",
+    "quartiles",
+    "valid_mask",
+]
+
+#: Position (x, y, z in m) and orientation quaternion (x, y, z, w) of the core.
+Pose = tuple[float, float, float, float, float, float, float]
+
+REST_POSE: Pose = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Measures:
+    """The outcome of simulating one robot, as plain data.
+
+    ``speed`` is in cm/s, ``remaining_charge`` and ``energy`` in J (they add up to the
+    capacity), ``lifetime`` is the simulated time actually run in s (shorter than the
+    duration when the battery ran out or a physics exploit stopped the run). An invalid
+    evaluation (``valid`` False, ``failure`` says why) carries the worst objectives: speed
+    0, remaining charge 0, all energy used, balance 0, so evolution never rewards a
+    simulator glitch or a crash.
+    """
+
+    speed: float
+    remaining_charge: float
+    energy: float
+    balance: float
+    lifetime: float
+    depleted: bool
+    valid: bool = True
+    failure: str | None = None
+    final_pose: Pose = REST_POSE
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict; :meth:`from_dict` restores an equal object."""
+        data = {name: getattr(self, name) for name in MEASURE_NAMES}
+        data["final_pose"] = list(self.final_pose)
+        return data
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Measures:
+        """Rebuild measures from :meth:`to_dict` output (for instance read from JSON)."""
+        missing = sorted(set(MEASURE_NAMES) - set(data))
+        unknown = sorted(set(data) - set(MEASURE_NAMES))
+        if missing or unknown:
+            raise RevoltError(f"measures: missing keys {missing}, unknown keys {unknown}")
+        values = dict(data)
+        pose = tuple(float(x) for x in values["final_pose"])
+        if len(pose) != 7:
+            raise RevoltError(f"measures: final_pose needs 7 numbers (got {len(pose)})")
+        values["final_pose"] = pose
+        for name in FLOAT_MEASURES:
+            values[name] = float(values[name])
+        for name in FLAG_MEASURES:
+            values[name] = bool(values[name])
+        return cls(**values)
+
+
+def _names_of(kind: type) -> tuple[str, ...]:
+    hints = typing.get_type_hints(Measures)
+    return tuple(f.name for f in fields(Measures) if hints[f.name] is kind)
+
+
+#: Every measure, in declaration order.
+MEASURE_NAMES: tuple[str, ...] = tuple(f.name for f in fields(Measures))
+#: The measures that are plain floats (stored as float columns; NaN survives as NULL).
+FLOAT_MEASURES: tuple[str, ...] = _names_of(float)
+#: The measures that are flags.
+FLAG_MEASURES: tuple[str, ...] = _names_of(bool)
+#: What :func:`quartiles` reports, with the percentile of each.
+QUARTILES: tuple[tuple[str, float], ...] = (
+    ("min", 0.0),
+    ("q1", 25.0),
+    ("median", 50.0),
+    ("q3", 75.0),
+    ("max", 100.0),
+)
+
+
+class MeasuresLike(Protocol):
+    """What validity and the objectives read: :class:`Measures` and anything shaped like it."""
+
+    @property
+    def speed(self) -> float:
+        """Speed in cm/s."""
+        ...
+
+    @property
+    def remaining_charge(self) -> float:
+        """Battery charge left at the end, in J."""
+        ...
+
+    @property
+    def energy(self) -> float:
+        """Energy used, in J."""
+        ...
+
+    @property
+    def valid(self) -> bool:
+        """False when the evaluation failed or the simulation misbehaved."""
+        ...
+
+
+def _valid(valid: Any, speed: Any, charge: Any, energy: Any) -> npt.NDArray[np.bool_]:
+    """The one rule, on arrays: flagged valid and every objective (and energy) finite."""
+    arrays = [np.asarray(v, dtype=np.float64) for v in (speed, charge, energy)]
+    finite = np.logical_and.reduce([np.isfinite(a) for a in arrays])
+    return np.asarray(np.asarray(valid, dtype=bool) & finite, dtype=bool)
+
+
+def is_valid(measures: MeasuresLike) -> bool:
+    """Whether an evaluation may be ranked, plotted and summarised.
+
+    It must be flagged valid (no crash, hang or physics exploit) and its speed,
+    remaining charge and energy must be finite. Invalid robots take no part in ranks,
+    crowding, hypervolume, statistics or figures.
+    """
+    m = measures
+    return bool(_valid(bool(m.valid), m.speed, m.remaining_charge, m.energy))
+
+
+def valid_mask(measures: Sequence[MeasuresLike] | Any) -> npt.NDArray[np.bool_]:
+    """:func:`is_valid` of each item: a sequence of measures, or a frame of measure columns."""
+    if hasattr(measures, "columns"):  # a pandas DataFrame of measure columns
+        frame: Any = measures
+        # A frame may carry only some measures (a figure's synthetic rows): the rule is
+        # applied to those it has.
+        flags = frame["valid"] if "valid" in frame.columns else np.ones(len(frame), dtype=bool)
+        present = [c for c in ("speed", "remaining_charge", "energy") if c in frame.columns]
+        values = [frame[c] for c in present] + [np.zeros(len(frame))] * (3 - len(present))
+        return _valid(np.asarray(flags, dtype=bool), *values)
+    items = list(measures)
+    if not items:
+        return np.zeros(0, dtype=bool)
+    return _valid(
+        [bool(m.valid) for m in items],
+        [m.speed for m in items],
+        [m.remaining_charge for m in items],
+        [m.energy for m in items],
+    )
+
+
+def quartiles(values: Iterable[float]) -> dict[str, float | None]:
+    """Min, quartiles and max (numpy's default percentiles) of the finite values.
+
+    ``None`` for each when there is no finite value. The evolution's per-generation
+    statistics, the stored generation medians and the regression summaries all use it.
+    """
+    data = np.asarray([float(v) for v in values], dtype=np.float64)
+    data = data[np.isfinite(data)]
+    return {label: float(np.percentile(data, q)) if data.size else None for label, q in QUARTILES}
+
+
+def finite_or_none(value: float | None) -> float | None:
+    """``value`` as a float, or None when it is missing or not finite."""
+    if value is None or not math.isfinite(float(value)):
+        return None
+    return float(value)

@@ -1,0 +1,42 @@
+"""Re-simulate a stored robot exactly, and record what it does.
+
+- :func:`replay` / :func:`prepare` (:mod:`revolt.replay.check`): rebuild a stored robot,
+  simulate it again and compare every measure with the stored one, bit for bit;
+- :class:`TrajectoryRecorder`: one row per control step (pose, joint angles, power,
+  charge), written as CSV;
+- :class:`VideoRecorder`: frames from the engine's software renderer, camera on the core,
+  written as mp4 or gif without a display or GPU.
+
+Recorders watch through the simulation's :class:`~revolt.sim.Recorder` hooks, which only
+read the world between steps, so recording never changes the result.
+"""
+
+from revolt.replay.check import (
+    POSE_NAMES,
+    PreparedReplay,
+    ReplayRecorder,
+    ReplayResult,
+    compare_measures,
+    flat_measures,
+    prepare,
+    replay,
+    same_value,
+)
+from revolt.replay.trajectory import TrajectoryRecorder, euler_angles
+from revolt.replay.video import VIDEO_FORMATS, VideoRecorder
+
+__all__ = [
+    "POSE_NAMES",
+    "VIDEO_FORMATS",
+    "PreparedReplay",
+    "ReplayRecorder",
+    "ReplayResult",
+    "TrajectoryRecorder",
+    "VideoRecorder",
+    "compare_measures",
+    "euler_angles",
+    "flat_measures",
+    "prepare",
+    "replay",
+    "same_value",
+]

@@ -1,0 +1,346 @@
+"""The PyBullet engine: one reused DIRECT client per process, and one episode per robot.
+
+A fresh client costs 10-17 ms, a reset of a reused one about 1 ms, and results are
+bit-identical either way, so each process keeps one client and resets it between robots.
+``resetSimulation`` also forgets gravity and solver settings, so :meth:`World.reset`
+applies all of them every time. PyBullet caches URDF files by path even across resets;
+caching is turned off so the one file per process can be rewritten for every robot.
+
+The episode is the hot path of the whole program: it steps the physics, drains the
+battery, samples the tilt and watches for exploits, and does nothing else unless a
+recorder is watching.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import shutil
+import tempfile
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from revolt.errors import RevoltError
+from revolt.measures import Measures, Pose
+from revolt.sim.battery import discharge, make_meter
+from revolt.sim.bullet import pb
+from revolt.sim.engine import Job, scratch_dir
+from revolt.sim.measures import balance, exploit, failed, speed_cm_s
+from revolt.sim.recording import Camera, ControlState, Frame, Recorder
+from revolt.sim.settings import SimSettings
+
+__all__ = ["PYBULLET", "BulletEngine", "BulletScene", "World", "get_world"]
+
+GRAVITY = -9.81
+
+
+class World:
+    """A PyBullet client with a flat ground plane, reset for every robot.
+
+    ``mode`` is ``pybullet.DIRECT`` for simulation; a viewer opens a ``pybullet.GUI``
+    world and loads robots the same way.
+    """
+
+    def __init__(self, mode: int | None = None) -> None:
+        self.client: int = pb.connect(pb.DIRECT if mode is None else mode)
+        if self.client < 0:
+            raise RevoltError("PyBullet could not open a client")
+        self.ground: int = -1
+        self._dir = scratch_dir(os.getpid()) if mode is None else tempfile.mkdtemp("-revolt")
+        os.makedirs(self._dir, exist_ok=True)
+        self._urdf_path = os.path.join(self._dir, "robot.urdf")
+
+    def reset(self, settings: SimSettings) -> None:
+        """Empty the world and re-apply gravity, the step, the solver and the ground."""
+        c = self.client
+        pb.resetSimulation(physicsClientId=c)
+        pb.setPhysicsEngineParameter(
+            fixedTimeStep=settings.timestep,
+            numSolverIterations=settings.solver_iterations,
+            enableFileCaching=0,
+            deterministicOverlappingPairs=1,
+            physicsClientId=c,
+        )
+        pb.setGravity(0.0, 0.0, GRAVITY, physicsClientId=c)
+        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
+        self.ground = pb.createMultiBody(0.0, plane, physicsClientId=c)
+        pb.changeDynamics(self.ground, -1, lateralFriction=settings.friction, physicsClientId=c)
+
+    def load(self, urdf: str, settings: SimSettings) -> int:
+        """Load a robot at the origin, unrotated, ``drop_height`` above its rest height.
+
+        Every link gets the ground's friction: PyBullet multiplies the two coefficients
+        of a contact, so both must be ``friction`` for the contact to have it.
+        """
+        c = self.client
+        with open(self._urdf_path, "w", encoding="utf-8") as handle:
+            handle.write(urdf)
+        try:
+            body: int = pb.loadURDF(self._urdf_path, (0.0, 0.0, 0.0), physicsClientId=c)
+        except pb.error as exc:
+            raise RevoltError(f"PyBullet could not load the robot's URDF: {exc}") from None
+        links = range(-1, pb.getNumJoints(body, physicsClientId=c))
+        for link in links:
+            pb.changeDynamics(body, link, lateralFriction=settings.friction, physicsClientId=c)
+        lowest = min(pb.getAABB(body, link, physicsClientId=c)[0][2] for link in links)
+        (x, y, z), _ = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+        pb.resetBasePositionAndOrientation(
+            body,
+            (x, y, z - lowest + settings.drop_height),
+            (0.0, 0.0, 0.0, 1.0),
+            physicsClientId=c,
+        )
+        return body
+
+    def revolute_joints(self, body: int) -> list[int]:
+        """Indices of the robot's revolute joints, in the order ``joint0``, ``joint1``, ...
+
+        That is the brain's joint order (the URDF names them after it).
+        """
+        named: dict[int, int] = {}
+        for index in range(pb.getNumJoints(body, physicsClientId=self.client)):
+            info = pb.getJointInfo(body, index, physicsClientId=self.client)
+            if info[2] != pb.JOINT_REVOLUTE:
+                continue
+            name = info[1].decode()
+            if not (name.startswith("joint") and name[5:].isdigit()):
+                raise RevoltError(f"URDF revolute joint {name!r} is not named jointN")
+            named[int(name[5:])] = index
+        if sorted(named) != list(range(len(named))):
+            raise RevoltError(f"URDF revolute joints are not joint0..joint{len(named) - 1}")
+        return [named[k] for k in range(len(named))]
+
+    def joint_info(self, body: int, joint: int) -> tuple[Any, ...]:
+        """PyBullet's ``getJointInfo`` tuple (limits at [8:12])."""
+        return tuple(pb.getJointInfo(body, joint, physicsClientId=self.client))
+
+    def close(self) -> None:
+        """Disconnect the client and remove the URDF scratch folder."""
+        if pb.isConnected(self.client):
+            pb.disconnect(self.client)
+        shutil.rmtree(self._dir, ignore_errors=True)
+
+
+_world: World | None = None
+_world_pid = -1
+
+
+def get_world() -> World:
+    """This process's world, created on first use (a forked child makes its own)."""
+    global _world, _world_pid
+    if _world is None or _world_pid != os.getpid():
+        _world = World()
+        _world_pid = os.getpid()
+        atexit.register(_world.close)
+    return _world
+
+
+class BulletScene:
+    """What a recorder may read of a robot in a PyBullet client, between steps."""
+
+    def __init__(self, client: int, body: int, joints: Sequence[int]) -> None:
+        self.client = client
+        self.body = body
+        self.joints = list(joints)
+
+    def core_pose(self) -> Pose:
+        position, orientation = pb.getBasePositionAndOrientation(
+            self.body, physicsClientId=self.client
+        )
+        return (*position, *orientation)  # type: ignore[return-value]
+
+    def joint_angles(self) -> tuple[float, ...]:
+        if not self.joints:
+            return ()
+        states = pb.getJointStates(self.body, self.joints, physicsClientId=self.client)
+        return tuple(float(state[0]) for state in states)
+
+    def render(self, camera: Camera) -> Frame:
+        """ER_TINY_RENDERER, PyBullet's software renderer: no display or GPU needed."""
+        x, y, _ = self.core_pose()[:3]
+        view = pb.computeViewMatrixFromYawPitchRoll(
+            (x, y, 0.0),
+            camera.distance,
+            camera.yaw,
+            camera.pitch,
+            0.0,
+            2,
+            physicsClientId=self.client,
+        )
+        aspect = camera.width / camera.height
+        projection = pb.computeProjectionMatrixFOV(60.0, aspect, 0.01, 20.0)
+        image = pb.getCameraImage(
+            camera.width,
+            camera.height,
+            view,
+            projection,
+            renderer=pb.ER_TINY_RENDERER,
+            physicsClientId=self.client,
+        )[2]
+        rgba = np.asarray(image, dtype=np.uint8).reshape(camera.height, camera.width, 4)
+        return np.ascontiguousarray(rgba[:, :, :3])
+
+
+class BulletEngine:
+    """The default engine: PyBullet, one reused DIRECT client per process."""
+
+    name = "pybullet"
+
+    def run(self, jobs: Sequence[Job]) -> list[Measures]:
+        """Simulate each job in this process's client."""
+        return [_episode(job).run(None) for job in jobs]
+
+    def run_recorded(self, job: Job, recorder: Recorder) -> Measures:
+        """Simulate one job with a recorder watching."""
+        return _episode(job).run(recorder)
+
+    def warm_up(self) -> None:
+        """Open this process's client."""
+        get_world()
+
+
+PYBULLET = BulletEngine()
+
+
+def _episode(job: Job) -> _Episode:
+    world = get_world()
+    world.reset(job.settings)
+    body = world.load(job.urdf, job.settings)
+    return _Episode(world.client, body, world.revolute_joints(body), job)
+
+
+class _Episode:
+    """The state of one run; :meth:`_loop` is the hot path."""
+
+    def __init__(self, client: int, body: int, joints: list[int], job: Job) -> None:
+        self.client = client
+        self.body = body
+        self.joints = joints
+        self.targets = job.brain.targets
+        self.settings = job.settings
+        self.scene = BulletScene(client, body, joints)
+        # The servo model honours each hinge's own limits from its URDF <limit>: effort
+        # (0.17658 N m) and velocity (5.236 rad/s); PyBullet enforces the angle range.
+        limits = [pb.getJointInfo(body, j, physicsClientId=client)[10:12] for j in joints]
+        self.efforts = [float(effort) for effort, _ in limits]
+        self.velocities = [float(velocity) for _, velocity in limits]
+        self.start = self.scene.core_pose()
+        self.last_pose = self.start
+        self.states: Sequence[Any] = ()  # the latest joint states
+        self.rolls: list[float] = []
+        self.pitches: list[float] = []
+
+    def _command(self, t: float) -> None:
+        """Send the brain's targets to the servos (position control within their limits).
+
+        ``setJointMotorControl2`` is used because the array form ignores ``maxVelocity``.
+        """
+        wanted = self.targets(t).tolist()
+        if len(wanted) != len(self.joints):
+            raise RevoltError(f"brain gave {len(wanted)} targets for {len(self.joints)} joints")
+        for joint, target, effort, velocity in zip(
+            self.joints, wanted, self.efforts, self.velocities, strict=True
+        ):
+            pb.setJointMotorControl2(
+                self.body,
+                joint,
+                pb.POSITION_CONTROL,
+                targetPosition=target,
+                force=effort,
+                maxVelocity=velocity,
+                physicsClientId=self.client,
+            )
+
+    def _check(self, joint_sum: float) -> str | None:
+        """An exploit reason for the current state, or None; remembers the last sane pose."""
+        pose = self.scene.core_pose()
+        linear, _ = pb.getBaseVelocity(self.body, physicsClientId=self.client)
+        s = self.settings
+        reason = exploit(pose[:3], linear, joint_sum, s.max_core_height, s.max_core_speed)
+        if reason is None:
+            self.last_pose = pose
+        return reason
+
+    def run(self, recorder: Recorder | None) -> Measures:
+        """Simulate, then turn what happened into measures."""
+        s = self.settings
+        steps_run, work, depleted, reason = self._loop(recorder)
+        if reason is None:
+            reason = self._check(self._joint_sum())
+        lifetime = steps_run * s.timestep
+        if reason is not None:
+            return failed(reason, s.capacity, lifetime, self.last_pose)
+        if not self.rolls:
+            self._sample()
+        energy, remaining, _ = discharge(s.capacity, work)
+        return Measures(
+            speed=speed_cm_s(self.start, self.last_pose, lifetime),
+            remaining_charge=remaining,
+            energy=energy,
+            balance=balance(self.rolls, self.pitches),
+            lifetime=lifetime,
+            depleted=depleted,
+            final_pose=self.last_pose,
+        )
+
+    def _loop(self, recorder: Recorder | None) -> tuple[int, float, bool, str | None]:
+        """The hot loop: step, drain the battery, sample the tilt, watch for exploits.
+
+        Returns the steps run, the work demanded (J), whether the battery ran out and an
+        exploit reason (or None).
+        """
+        s = self.settings
+        client, body, joints = self.client, self.body, self.joints
+        step_sim, joint_states = pb.stepSimulation, pb.getJointStates
+        meter = make_meter(s.power)
+        dt = s.timestep
+        limit = s.capacity / dt  # the meter returns work / dt
+        v_prev = [0.0] * len(joints)
+        work = power = 0.0
+        control_every, sample_every = s.control_every, s.sample_every
+        next_control, next_sample = 0, sample_every
+        steps_run = 0
+        for step in range(s.steps):
+            if step == next_control:
+                next_control += control_every
+                reason = self._check(self._joint_sum())
+                if reason is not None:
+                    return steps_run, work * dt, False, reason
+                if recorder is not None:
+                    self._record_control(recorder, step * dt, power, work * dt)
+                self._command(step * dt)
+            step_sim(physicsClientId=client)
+            steps_run = step + 1
+            if joints:
+                self.states = states = joint_states(body, joints, physicsClientId=client)
+                if recorder is None:
+                    work += meter(states, v_prev)
+                else:
+                    power = meter(states, v_prev)  # work / dt of this step is its power
+                    work += power
+                    torques = [x[3] for x in states]
+                    recorder.on_step(steps_run * dt, torques, list(v_prev), power * dt)
+                if work >= limit:
+                    return steps_run, work * dt, True, None
+            if steps_run == next_sample:
+                next_sample += sample_every
+                self._sample()
+        return steps_run, work * dt, False, None
+
+    def _joint_sum(self) -> float:
+        """Sum of the last joint velocities and torques: NaN if any of them is."""
+        total: float = sum(x[1] + x[3] for x in self.states)
+        return total
+
+    def _sample(self) -> None:
+        _, orientation = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        roll, pitch, _ = pb.getEulerFromQuaternion(orientation)
+        self.rolls.append(roll)
+        self.pitches.append(pitch)
+
+    def _record_control(self, recorder: Recorder, t: float, power: float, used: float) -> None:
+        charge = max(0.0, self.settings.capacity - used)
+        state = ControlState(t, self.scene.core_pose(), self.scene.joint_angles(), power, charge)
+        recorder.on_control(state, self.scene)
