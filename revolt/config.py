@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from revolt.body import BodyLimits
+from revolt.body import BodySettings
 from revolt.errors import ConfigError
 from revolt.evolution import EvolutionSettings
 from revolt.executors.settings import ExecutorSettings
@@ -55,7 +55,12 @@ _RUN_KEYS: dict[str, type] = {"seed": int, "repetitions": int}
 #: For stored configs: the value a setting had before it existed, by section and key. A
 #: config stored by an older revolt lacks the settings added since, and a missing one
 #: means the behaviour of the version that wrote it, which is not always today's default.
-LEGACY: dict[str, dict[str, Any]] = {}
+LEGACY: dict[str, dict[str, Any]] = {
+    "genotype": {"sensors": False, "mutation": "replace"},
+    "body": {"limit_rule": "separate", "mount": "used", "back_slot": False, "layout": "flat"},
+    "simulation": {"servo": "position", "speed_time": "lifetime", "self_collision": False},
+    "evolution": {"tournament": "distinct", "parent_fitness": "formulation"},
+}
 
 
 @dataclass(frozen=True)
@@ -67,7 +72,7 @@ class ExperimentConfig:
     repetitions: int
     evolution: EvolutionSettings
     genotype: GenotypeSettings
-    body: BodyLimits
+    body: BodySettings
     simulation: SimSettings
     executor: ExecutorSettings = field(default_factory=ExecutorSettings)
 
@@ -301,7 +306,7 @@ def _section_types() -> dict[str, type[Any]]:
     return {
         "evolution": EvolutionSettings,
         "genotype": GenotypeSettings,
-        "body": BodyLimits,
+        "body": BodySettings,
         "simulation": SimSettings,
         "executor": ExecutorSettings,
     }

@@ -29,13 +29,13 @@ from typing import Any
 import numpy as np
 import pybullet as pb
 
-from revolt.body import BodyLimits, Robot, develop, to_urdf
+from revolt.body import BodySettings, Robot, develop, to_urdf
 from revolt.executors import EvalTask, EvaluationPool
 from revolt.genotype import Genotype, GenotypeSettings, Symbol, from_json, random_genotype, to_json
 from revolt.sim import Job, SimSettings, simulate
 from revolt.sim.pybullet_engine import get_world
 
-LIMITS = BodyLimits()
+LIMITS = BodySettings()
 
 
 def _joint(name: str, phase: float) -> Symbol:

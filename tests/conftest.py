@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from revolt.body import BodyLimits, descriptors, develop
+from revolt.body import BodySettings, descriptors, develop
 from revolt.config import ExperimentConfig, load_config
 from revolt.genotype import GenotypeSettings, random_genotype, to_json
 from revolt.measures import Measures
@@ -33,7 +33,7 @@ def _make_rows(
     that they exercise exact round trips (many significant digits, a subnormal, a NaN).
     """
     settings = GenotypeSettings()
-    limits = BodyLimits(max_joints=4, max_bricks=4)
+    limits = BodySettings(max_joints=4, max_bricks=4)
     rows = []
     for index in range(count):
         genotype = random_genotype(rng, settings)

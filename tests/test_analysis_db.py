@@ -14,7 +14,7 @@ from scipy import stats
 from test_analysis import EXPERIMENTS, synthetic_generations, synthetic_population
 
 from revolt.analysis import TableOptions, load_analysis, make_figure, make_table
-from revolt.body import BodyLimits, develop
+from revolt.body import BodySettings, develop
 from revolt.config import ExperimentConfig
 from revolt.errors import UsageError
 from revolt.genotype import GenotypeSettings, from_json, random_genotype, to_json
@@ -161,14 +161,14 @@ def test_bodies_are_rebuilt_from_stored_genotypes(database: Path) -> None:
         stored = data.genotypes(list(result.data["robot_id"]))
     drawn = [ax for sub in result.figure.subfigs for ax in sub.axes if ax.patches]
     assert len(drawn) == len(result.data) > 0
-    limits = {"baseline": BodyLimits(10, 20), "battery": BodyLimits(2, 20)}
+    limits = {"baseline": BodySettings(10, 20), "battery": BodySettings(2, 20)}
     for ax, robot in zip(drawn, result.data.itertuples(), strict=True):
         body = develop(from_json(stored[robot.robot_id]), limits[robot.experiment], 3).body
         assert len(ax.patches) == len(body.modules)
         assert body.joints <= limits[robot.experiment].max_joints
     # The check above only means something if the limits change some drawn body.
     battery = result.data[result.data["experiment"] == "battery"]["robot_id"]
-    assert any(develop(from_json(stored[rid]), BodyLimits(), 3).body.joints > 2 for rid in battery)
+    assert any(develop(from_json(stored[rid]), BodySettings(), 3).body.joints > 2 for rid in battery)
 
 
 def test_asking_for_a_missing_experiment_names_it(database: Path) -> None:

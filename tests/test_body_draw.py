@@ -9,7 +9,7 @@ from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
-from revolt.body import BRICK, CORE, HINGE, BodyLimits, develop, draw_body, save_body_png
+from revolt.body import BRICK, CORE, HINGE, BodySettings, develop, draw_body, save_body_png
 from revolt.body.draw import FACE_COLOURS
 from revolt.genotype import from_text
 
@@ -17,7 +17,7 @@ RULE = "C addf AJ1(2,2,2) addf B addl AJ2(2,2,2)"
 
 
 def test_one_patch_per_module_in_the_paper_colours() -> None:
-    body = develop(from_text({"C": RULE}), BodyLimits(), 1).body
+    body = develop(from_text({"C": RULE}), BodySettings(), 1).body
     ax = Figure().add_subplot()
     draw_body(body, ax, title="three modules")
     patches = [p for p in ax.patches if isinstance(p, Rectangle)]
@@ -34,7 +34,7 @@ def test_one_patch_per_module_in_the_paper_colours() -> None:
 
 
 def test_png_is_written(tmp_path: Path) -> None:
-    body = develop(from_text({"C": RULE}), BodyLimits(), 1).body
+    body = develop(from_text({"C": RULE}), BodySettings(), 1).body
     path = tmp_path / "body.png"
     save_body_png(body, path, size=2.0, dpi=50)
     image = iio.imread(path)

@@ -8,7 +8,7 @@ from pathlib import Path
 import pybullet as pb
 from click.testing import CliRunner
 
-from revolt.body import DESCRIPTOR_NAMES, BodyLimits, develop
+from revolt.body import DESCRIPTOR_NAMES, BodySettings, develop
 from revolt.cli import cli
 from revolt.cli.sample import sample_genotype
 from revolt.genotype import from_json
@@ -31,7 +31,7 @@ def test_json_has_descriptors_and_the_genotype() -> None:
     assert set(DESCRIPTOR_NAMES) <= set(report)
     genotype = from_json(json.dumps(report["genotype"]))
     assert genotype == sample_genotype(5)
-    body = develop(genotype, BodyLimits(), 3).body
+    body = develop(genotype, BodySettings(), 3).body
     assert (report["joints"], report["bricks"]) == (body.joints, body.bricks)
 
 
@@ -54,7 +54,7 @@ def test_writes_urdf_and_png(tmp_path: Path) -> None:
     client = pb.connect(pb.DIRECT)
     try:
         body_id = pb.loadURDF(str(urdf), physicsClientId=client)
-        joints = develop(sample_genotype(3), BodyLimits(), 3).body.joints
+        joints = develop(sample_genotype(3), BodySettings(), 3).body.joints
         revolute = [
             i
             for i in range(pb.getNumJoints(body_id, physicsClientId=client))

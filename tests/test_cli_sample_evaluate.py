@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from revolt.body import BodyLimits, develop
+from revolt.body import BodySettings, develop
 from revolt.cli import cli
 from revolt.cli.sample import sample_genotype
 from revolt.config import load_config
@@ -29,12 +29,12 @@ def test_json_measures_match_the_library() -> None:
     for key in ("speed", "remaining_charge", "energy", "balance", "lifetime", "joints"):
         assert key in report
     task = EvalTask(
-        to_json(sample_genotype(3)), GenotypeSettings(), BodyLimits(), SimSettings(duration=2.0)
+        to_json(sample_genotype(3)), GenotypeSettings(), BodySettings(), SimSettings(duration=2.0)
     )
     expected = simulate(task.job(task.develop()))
     fields = {k: v for k, v in report.items() if k in Measures.__dataclass_fields__}
     assert Measures.from_dict(fields) == expected
-    assert report["joints"] == develop(sample_genotype(3), BodyLimits(), 3).body.joints
+    assert report["joints"] == develop(sample_genotype(3), BodySettings(), 3).body.joints
     assert report["lifetime"] == 2.0
     assert report["energy"] + report["remaining_charge"] == pytest.approx(SimSettings().capacity)
 

@@ -9,7 +9,7 @@ from typing import Literal
 
 import pytest
 
-from revolt.body import BodyLimits
+from revolt.body import BodySettings
 from revolt.config import ExperimentConfig, load_config
 from revolt.errors import ConfigError
 from revolt.evolution import EvolutionSettings
@@ -35,7 +35,7 @@ def test_paper_profile_is_the_papers_protocol() -> None:
             0.8,
         )
         assert config.repetitions == 10
-        assert config.body == BodyLimits(max_joints=10, max_bricks=20)
+        assert config.body == BodySettings(max_joints=10, max_bricks=20)
         assert isinstance(config.genotype, GenotypeSettings) and config.genotype.iterations == 3
         simulation = config.simulation
         assert isinstance(simulation, SimSettings)
@@ -64,7 +64,7 @@ def test_profiles_scale_the_protocol_down() -> None:
             2,
         )
         assert config.repetitions == 1 and config.simulation.duration == 2.0
-        assert config.body == BodyLimits(max_joints=4, max_bricks=4)
+        assert config.body == BodySettings(max_joints=4, max_bricks=4)
         # What the profile does not touch stays the protocol's.
         assert config.simulation.capacity == 26.8 and config.evolution.tournament_k == 4
     assert all(c.evolution.mu == 12 and c.simulation.duration == 15.0 for c in quick)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from revolt.body import BodyLimits, descriptors
+from revolt.body import BodySettings, descriptors
 from revolt.brain import Brain
 from revolt.errors import ConfigError
 from revolt.executors import EvalTask, EvaluationPool, OnResult, evaluate_tasks, simulate_job
@@ -19,7 +19,7 @@ from revolt.genotype import GenotypeSettings, random_genotype, to_json
 from revolt.sim import Job, Measures, SimSettings
 
 SETTINGS = SimSettings(duration=1.0)
-LIMITS = BodyLimits()
+LIMITS = BodySettings()
 
 
 def eval_task(seed: int) -> EvalTask:

@@ -18,7 +18,7 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from revolt.body import BodyLimits
+from revolt.body import BodySettings
 from revolt.brain import Brain
 from revolt.cli import cli
 from revolt.errors import ConfigError, UsageError
@@ -35,7 +35,7 @@ pytestmark = pytest.mark.ray
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "experiments.toml"
 SETTINGS = SimSettings(duration=1.0)
-LIMITS = BodyLimits()
+LIMITS = BodySettings()
 
 
 @pytest.fixture(scope="session")

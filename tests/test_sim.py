@@ -10,7 +10,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pytest
 
-from revolt.body import BodyLimits, Robot, develop, to_urdf
+from revolt.body import BodySettings, Robot, develop, to_urdf
 from revolt.brain import Brain, Oscillator
 from revolt.errors import RevoltError
 from revolt.executors import EvalTask, Outcome, Simulated, evaluate_tasks
@@ -23,11 +23,16 @@ from revolt.genotype import (
     to_json,
 )
 from revolt.sim import ControlState, Job, Measures, Pose, Recorder, Scene, SimSettings, simulate
+from revolt.sim.bullet import pb
+from revolt.sim.collisions import first_overlap
+from revolt.sim.collisions import parts as collision_parts
+from revolt.sim.pybullet_engine import get_world
 
 SHORT = SimSettings(duration=2.0)
-LIMITS = BodyLimits()
-# A random genotype (seed 4) that develops into a 10-joint robot which moves a lot.
-MOVER_SEED = 4
+LIMITS = BodySettings()
+# A random genotype (seed 13) that develops into a 9-joint robot (the most the original's
+# counting allows under the paper's limit of 10) which moves a lot.
+MOVER_SEED = 13
 
 
 class Log:
@@ -60,9 +65,12 @@ class Driven:
 
 
 def run_urdf(
-    urdf: str, targets: Callable[[float], np.ndarray], recorder: Recorder | None = None
+    urdf: str,
+    targets: Callable[[float], np.ndarray],
+    recorder: Recorder | None = None,
+    settings: SimSettings = SHORT,
 ) -> Measures:
-    job = Job(urdf, Driven(targets), SHORT)  # type: ignore[arg-type]
+    job = Job(urdf, Driven(targets), settings)  # type: ignore[arg-type]
     return simulate(job, recorder)
 
 
@@ -80,7 +88,7 @@ def mover() -> Robot:
     robot = develop(
         random_genotype(np.random.default_rng(MOVER_SEED), GenotypeSettings()), LIMITS, 3
     )
-    assert robot.body.joints == 10
+    assert robot.body.joints == 9
     return robot
 
 
@@ -129,7 +137,7 @@ def test_control_hooks_run_at_the_control_rate_with_a_falling_charge() -> None:
     assert charges[0] == SHORT.capacity
     assert all(a >= b for a, b in itertools.pairwise(charges))
     assert charges[-1] > m.remaining_charge
-    assert all(len(c[2]) == 10 for c in log.controls)  # one angle per joint
+    assert all(len(c[2]) == 9 for c in log.controls)  # one angle per joint
 
 
 def test_recorder_does_not_change_the_result() -> None:
@@ -143,19 +151,35 @@ def test_servos_respect_the_hinge_torque() -> None:
     assert peak == pytest.approx(0.17658, rel=1e-6)  # saturates at, never above, the effort
 
 
-def test_servos_respect_the_hinge_velocity() -> None:
+def _peak_speed(urdf: str, robot: Robot, settings: SimSettings) -> float:
+    log = Log()
+    simulate(Job(urdf, robot.brain, settings), log)
+    return max(abs(v) for _, _, velocities, _ in log.steps for v in velocities)
+
+
+def test_position_servos_respect_the_hinge_velocity() -> None:
     # A square-wave hinge swinging a brick: its 0.18 N m would spin that brick far past
     # 50 rpm, so the peak speed shows the servo holds the URDF's velocity limit.
-    robot = develop(from_text({"C": "C addf AJ1(2, 1, 10) addf B"}), LIMITS, 1)
-    settings = SimSettings(duration=4.0)
+    robot = develop(from_text({"C": "C addf AJ2(2, 1, 10) addf B"}), LIMITS, 1)
+    settings = SimSettings(duration=4.0, servo="position")
     peaks = {}
     for limit in ("5.236", "50"):
-        log = Log()
         urdf = to_urdf(robot).replace('velocity="5.236"', f'velocity="{limit}"')
-        simulate(Job(urdf, robot.brain, settings), log)
-        peaks[limit] = max(abs(v) for _, _, velocities, _ in log.steps for v in velocities)
+        peaks[limit] = _peak_speed(urdf, robot, settings)
     assert peaks["5.236"] == pytest.approx(5.236, rel=2e-3)
     assert peaks["50"] > 2 * 5.236  # the limit, not the torque, is what held it
+
+
+def test_velocity_servos_move_at_most_their_speed_towards_the_target() -> None:
+    # The original's servo: 0.9 x the angle error, at most 1 rad/s, whatever the URDF says.
+    robot = develop(from_text({"C": "C addf AJ2(2, 1, 10) addf B"}), LIMITS, 1)
+    urdf = to_urdf(robot).replace('velocity="5.236"', 'velocity="50"')
+    assert _peak_speed(urdf, robot, SimSettings(duration=4.0)) == pytest.approx(1.0, rel=2e-3)
+    fast = SimSettings(duration=4.0, servo_speed=2.5, servo_gain=10.0)
+    assert _peak_speed(urdf, robot, fast) == pytest.approx(2.5, rel=2e-3)
+    # A small gain never reaches the cap: 0.2 /s x at most 1.57 rad of error.
+    slow = SimSettings(duration=4.0, servo_gain=0.2)
+    assert _peak_speed(urdf, robot, slow) < 0.2 * (math.pi / 2) * 1.01
 
 
 def test_absolute_power_uses_at_least_as_much_as_positive() -> None:
@@ -173,7 +197,8 @@ def test_a_robot_holding_still_uses_about_nothing() -> None:
     assert holding.valid
     assert holding.energy < 1e-3 < moving.energy
     assert holding.speed < 0.05
-    assert holding.balance > 0.999
+    # It settles on whatever reaches the ground, tilting a little, and stays there.
+    assert holding.balance > 0.98
 
 
 def test_a_body_without_joints_uses_nothing_and_rests_flat() -> None:
@@ -215,7 +240,8 @@ def test_a_tiny_battery_stops_the_run_and_shortens_the_time() -> None:
 def test_a_tilting_robot_has_lower_balance_than_a_flat_one() -> None:
     tilting = run(mover(), SHORT)
     flat = evaluate(core_only_json()).measures
-    assert tilting.balance < 0.95 < flat.balance
+    assert tilting.balance < flat.balance - 0.01
+    assert flat.balance > 0.999
 
 
 def test_exploit_bounds_mark_the_run_invalid_with_worst_objectives() -> None:
@@ -234,10 +260,10 @@ def test_a_physics_blow_up_is_invalid() -> None:
     n = robot.brain.joints
 
     def broken(t: float) -> np.ndarray:
-        # NaN servo targets after 0.5 s make the solver's state non-finite.
+        # NaN position targets after 0.5 s make the solver's state non-finite.
         return np.full(n, math.nan) if t > 0.5 else np.zeros(n)
 
-    m = run_urdf(to_urdf(robot), broken)
+    m = run_urdf(to_urdf(robot), broken, settings=dataclasses.replace(SHORT, servo="position"))
     assert not m.valid and m.failure == "exploit: non-finite physics state"
     assert all(math.isfinite(x) for x in m.final_pose)
     assert m.speed == 0.0 and m.remaining_charge == 0.0
@@ -260,5 +286,79 @@ def test_bad_urdf_joint_names_and_brain_size_are_reported() -> None:
     urdf = to_urdf(robot)
     with pytest.raises(RevoltError, match="not named jointN"):
         run_urdf(urdf.replace('name="joint3"', 'name="knee"'), robot.brain.targets)
-    with pytest.raises(RevoltError, match="brain gave 3 targets for 10 joints"):
+    with pytest.raises(RevoltError, match="brain gave 3 targets for 9 joints"):
         run_urdf(urdf, lambda t: np.zeros(3))
+
+
+def test_a_body_that_can_only_rest_on_a_limb_tip_settles_on_it() -> None:
+    # Six bricks in a row in front of the core put the centre of mass 64 mm ahead of the
+    # core's centre, past its 44.5 mm half-width: the robot tips forward onto the last
+    # brick, whose bottom starts 4.75 mm above the ground (RoboGen layout, joints at rest).
+    robot = develop(from_text({"C": "C " + "addf B " * 6}), LIMITS, 1)
+    settings = dataclasses.replace(SHORT, self_collision=False)  # one link per brick
+    world = get_world()
+    world.reset(settings)
+    body = world.load(to_urdf(robot), settings)
+    tip = pb.getNumJoints(body, physicsClientId=world.client) - 1
+    c = world.client
+    assert pb.getAABB(body, tip, physicsClientId=c)[0][2] > 0.004
+    for _ in range(400):  # 2 s
+        pb.stepSimulation(physicsClientId=c)
+    touching = pb.getContactPoints(body, world.ground, linkIndexA=tip, physicsClientId=c)
+    assert touching, "the tip brick should rest on the ground"
+    _, orientation = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+    _, pitch, _ = pb.getEulerFromQuaternion(orientation)
+    assert abs(pitch) > 0.01  # the core is tilted, resting on its front edge
+    middle = pb.getContactPoints(body, world.ground, linkIndexA=tip - 3, physicsClientId=c)
+    assert not middle  # the limb does not lie on the ground: only its tip does
+
+
+def test_modules_that_overlap_at_birth_are_an_invalid_body() -> None:
+    # Through two hinges, a limb curls back beside the core and its last brick overlaps
+    # the core's box: the original's analyzer discards such bodies. (Within one rigid
+    # part, or across a single hinge, overlaps are allowed: those links never collide.)
+    rule = "C addf AJ2(2,2,2) addf B addl B addl AJ2(2,2,2) addf B"
+    curled = develop(from_text({"C": rule}), LIMITS, 1)
+    assert first_overlap(to_urdf(curled)) == ("core", "brick5")
+    one_hinge = develop(from_text({"C": "C addf AJ2(2,2,2) addf B addl B addl B"}), LIMITS, 1)
+    assert first_overlap(to_urdf(one_hinge)) is None
+    refused = run(curled, SHORT)
+    assert not refused.valid and refused.failure == "body: core and brick5 overlap at birth"
+    assert refused.lifetime == 0.0
+    # Without self-collision (revolt 0.1) the same body is simulated.
+    assert run(curled, dataclasses.replace(SHORT, self_collision=False)).valid
+
+
+def _self_contacts(urdf: str, settings: SimSettings, angle: float) -> int:
+    world = get_world()
+    world.reset(settings)
+    body = world.load(urdf, settings)
+    for joint in world.revolute_joints(body):
+        pb.resetJointState(body, joint, angle, physicsClientId=world.client)
+    pb.performCollisionDetection(physicsClientId=world.client)
+    return len(pb.getContactPoints(body, body, physicsClientId=world.client))
+
+
+def test_a_robot_collides_with_itself_unless_a_hinge_joins_the_parts() -> None:
+    # Two yawing hinges turned 45 degrees each bend the limb's bricks back into the
+    # first hinge's frame part: parts two hinges apart collide, adjacent ones never do.
+    rule = "C addf AJ2(2,2,2) addf AJ2(2,2,2) addf B addl B addl B addl B"
+    urdf = to_urdf(develop(from_text({"C": rule}), LIMITS, 1))
+    parts, hinged = collision_parts(urdf)
+    assert len(set(parts.values())) == 3 and len(hinged) == 2
+    assert _self_contacts(urdf, SHORT, 0.0) == 0
+    assert _self_contacts(urdf, SHORT, 0.785) > 0
+    assert _self_contacts(urdf, dataclasses.replace(SHORT, self_collision=False), 0.785) == 0
+
+
+def test_speed_over_the_duration_counts_standing_still_after_depletion() -> None:
+    settings = SimSettings(duration=5.0, capacity=0.05)
+    over_life = run(mover(), settings)
+    over_run = run(mover(), dataclasses.replace(settings, speed_time="duration"))
+    assert over_life.depleted and over_run.depleted
+    assert over_run.final_pose == over_life.final_pose
+    assert over_run.lifetime == over_life.lifetime < 5.0
+    assert over_run.speed == pytest.approx(over_life.speed * over_life.lifetime / 5.0)
+    # A robot that never runs dry moves as far either way.
+    full = SimSettings(duration=2.0)
+    assert run(mover(), full) == run(mover(), dataclasses.replace(full, speed_time="duration"))

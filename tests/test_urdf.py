@@ -19,7 +19,7 @@ from revolt.body import (
     HINGE_LIMIT,
     HINGE_VELOCITY,
     MASS,
-    BodyLimits,
+    BodySettings,
     Robot,
     develop,
     to_urdf,
@@ -27,6 +27,8 @@ from revolt.body import (
 from revolt.genotype import GenotypeSettings, crossover, from_text, mutate, random_genotype
 
 SNAKE = "C addf AJ1(2,2,2) addf AJ2(2,2,2) addf B addf AJ1(2,2,2)"
+FLAT = BodySettings(layout="flat")
+ROBOGEN = BodySettings()
 
 
 @pytest.fixture(scope="module")
@@ -59,15 +61,21 @@ def link_ids(body_id: int, client: int) -> range:
 
 
 @settings(max_examples=15, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), steps=st.integers(0, 40))
-@example(seed=36, steps=0)  # branches, so PyBullet's link order differs from the file's
-def test_every_robot_loads_with_its_joints_and_mass(client: int, seed: int, steps: int) -> None:
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    steps=st.integers(0, 40),
+    layout=st.sampled_from(["flat", "robogen"]),
+)
+@example(seed=36, steps=0, layout="flat")  # branches: PyBullet's link order is not the file's
+def test_every_robot_loads_with_its_joints_and_mass(
+    client: int, seed: int, steps: int, layout: str
+) -> None:
     rng = np.random.default_rng(seed)
     config = GenotypeSettings()
     genotype = random_genotype(rng, config)
     for _ in range(steps):
         genotype = mutate(crossover(genotype, random_genotype(rng, config), rng), rng, config)
-    robot = develop(genotype, BodyLimits(), 3)
+    robot = develop(genotype, BodySettings(layout=layout), 3)
     body_id = load(robot, client)
     # PyBullet numbers links depth first, not in file order, so joints are matched by name:
     # jointK must turn the servo of the K-th hinge of the body.
@@ -80,15 +88,30 @@ def test_every_robot_loads_with_its_joints_and_mass(client: int, seed: int, step
         pb.getDynamicsInfo(body_id, i, physicsClientId=client)[0] for i in link_ids(body_id, client)
     )
     assert total == pytest.approx(sum(MASS[m.kind] for m in robot.body.modules), abs=1e-9)
-    # Every box rests on the plane of the core's bottom.
     bottoms = [
         pb.getAABB(body_id, i, physicsClientId=client)[0][2] for i in link_ids(body_id, client)
     ]
-    assert max(bottoms) - min(bottoms) < 1e-6
+    if layout == "flat":
+        # Every box rests on the plane of the core's bottom.
+        assert max(bottoms) - min(bottoms) < 1e-6
+    else:
+        # Nothing hangs below the core: the robot rests on it until something bends.
+        assert min(bottoms) == pytest.approx(bottoms[0], abs=1e-9)
 
 
-def test_hinge_limits_and_axes(client: int) -> None:
-    robot = develop(from_text({"C": SNAKE}), BodyLimits(), 1)
+@pytest.mark.parametrize(
+    ("layout", "expected"),
+    [
+        # revolt 0.1: AJ1 turns about z; AJ2, attached along +x, about the horizontal y axis.
+        (FLAT, [(0, 0, 1), (0, 1, 0), (0, 0, 1)]),
+        # The original: AJ1 lies flat and lifts (axis across the limb), AJ2 swings about z.
+        (ROBOGEN, [(0, 1, 0), (0, 0, 1), (0, 1, 0)]),
+    ],
+)
+def test_hinge_limits_and_axes(
+    client: int, layout: BodySettings, expected: list[tuple[int, int, int]]
+) -> None:
+    robot = develop(from_text({"C": SNAKE}), layout, 1)
     body_id = load(robot, client)
     axes = []
     for index, _ in revolute(body_id, client):
@@ -96,13 +119,67 @@ def test_hinge_limits_and_axes(client: int) -> None:
         assert (info[8], info[9]) == (-HINGE_LIMIT, HINGE_LIMIT)
         assert info[10] == pytest.approx(HINGE_EFFORT)
         assert info[11] == pytest.approx(HINGE_VELOCITY)
-        axes.append(tuple(round(v, 9) for v in info[13]))
-    # AJ1 turns about z; AJ2, attached along +x, about the horizontal y axis.
-    assert axes == [(0, 0, 1), (0, 1, 0), (0, 0, 1)]
+        axes.append(tuple(abs(round(v, 9)) for v in info[13]))
+    assert axes == expected
+
+
+def test_robogen_children_sit_at_their_parent_height_on_its_slot_face(client: int) -> None:
+    robot = develop(from_text({"C": "C addf B addf B moveb moveb addl AJ1(2,2,2)"}), ROBOGEN, 1)
+    root = ET.fromstring(to_urdf(robot))
+    origins = {
+        j.find("child").get("link"): j.find("origin").get("xyz")  # type: ignore[union-attr]
+        for j in root.findall("joint")
+    }
+    # In the URDF: the brick's centre 44.5 + 19 mm in front of the core's, the next one
+    # 38 mm further (RoboGen's brick slots lie 1.5 mm inside the box), the hinge frame 11 mm
+    # beyond the core's left face; all at the core's height.
+    assert origins["brick1"] == "0.0635 0 0"
+    assert origins["brick2"] == "0.038 0 0"
+    assert origins["frame3"] == "0 0.0555 0"
+    body_id = load(robot, client)
+    # In PyBullet, after loading: every link's box centred at the core's height.
+    centres = [
+        (low[2] + high[2]) / 2
+        for low, high in (
+            pb.getAABB(body_id, i, physicsClientId=client) for i in link_ids(body_id, client)
+        )
+    ]
+    names = [
+        "core",
+        *(
+            pb.getJointInfo(body_id, i, physicsClientId=client)[12].decode()
+            for i in range(pb.getNumJoints(body_id, physicsClientId=client))
+        ),
+    ]
+    by_name = dict(zip(names, centres, strict=True))
+    for name in ("core", "brick1", "brick2", "frame3", "servo3"):
+        assert by_name[name] == pytest.approx(by_name["core"], abs=1e-9), name
+
+
+def test_robogen_snake_follows_the_slot_offsets(client: int) -> None:
+    robot = develop(from_text({"C": SNAKE}), ROBOGEN, 1)
+    body_id = load(robot, client)
+    low, high = pb.getAABB(body_id, _link_named(body_id, client, "brick3"), physicsClientId=client)
+    # From the core's face: two hinges of 38.775 mm, then the brick's centre 19 mm on.
+    assert (low[0] + high[0]) / 2 == pytest.approx(0.0445 + 2 * 0.038775 + 0.019, abs=1e-12)
+    assert high[0] - low[0] == pytest.approx(0.041, abs=1e-12)
+    # The last hinge's axis is 15.65 mm beyond the brick's front slot (19 mm from its centre).
+    axes = [
+        pb.getJointInfo(body_id, j, physicsClientId=client) for j, _ in revolute(body_id, client)
+    ]
+    pivot = pb.getLinkState(body_id, axes[-1][0], physicsClientId=client)[4]
+    assert pivot[0] == pytest.approx(0.0445 + 2 * 0.038775 + 0.038 + 0.01565, abs=1e-6)
+
+
+def _link_named(body_id: int, client: int, name: str) -> int:
+    for index in range(pb.getNumJoints(body_id, physicsClientId=client)):
+        if pb.getJointInfo(body_id, index, physicsClientId=client)[12].decode() == name:
+            return index
+    raise AssertionError(f"no link {name}")
 
 
 def test_snake_links_follow_the_module_sizes(client: int) -> None:
-    robot = develop(from_text({"C": SNAKE}), BodyLimits(), 1)
+    robot = develop(from_text({"C": SNAKE}), FLAT, 1)
     body_id = load(robot, client)
     far_x = max(
         pb.getAABB(body_id, i, physicsClientId=client)[1][0] for i in link_ids(body_id, client)
@@ -123,9 +200,13 @@ def child_position(robot: Robot, client: int, angle: float) -> tuple[float, floa
     return (x, y, z)
 
 
-def test_horizontal_hinge_swings_and_vertical_hinge_lifts(client: int) -> None:
-    swing = develop(from_text({"C": "C addf AJ1(2,2,2) addf B"}), BodyLimits(), 1)
-    lift = develop(from_text({"C": "C addf AJ2(2,2,2) addf B"}), BodyLimits(), 1)
+@pytest.mark.parametrize(("layout", "swinging"), [(FLAT, "AJ1"), (ROBOGEN, "AJ2")])
+def test_one_hinge_swings_and_the_other_lifts(
+    client: int, layout: BodySettings, swinging: str
+) -> None:
+    lifting = "AJ2" if swinging == "AJ1" else "AJ1"
+    swing = develop(from_text({"C": f"C addf {swinging}(2,2,2) addf B"}), layout, 1)
+    lift = develop(from_text({"C": f"C addf {lifting}(2,2,2) addf B"}), layout, 1)
     rest, turned = child_position(swing, client, 0.0), child_position(swing, client, 0.5)
     assert turned[2] == pytest.approx(rest[2], abs=1e-9)
     assert abs(turned[1] - rest[1]) > 0.01
@@ -135,7 +216,7 @@ def test_horizontal_hinge_swings_and_vertical_hinge_lifts(client: int) -> None:
 
 
 def test_brick_inertia_is_a_solid_box(client: int) -> None:
-    robot = develop(from_text({"C": "C addf B"}), BodyLimits(), 1)
+    robot = develop(from_text({"C": "C addf B"}), BodySettings(), 1)
     body_id = load(robot, client)
     mass, _, inertia = pb.getDynamicsInfo(body_id, 0, physicsClientId=client)[:3]
     x, y, z = 0.041, 0.041, 0.0355
@@ -150,8 +231,8 @@ def test_brick_inertia_is_a_solid_box(client: int) -> None:
 
 def test_urdf_is_a_pure_function_and_well_formed() -> None:
     genotype = random_genotype(np.random.default_rng(9), GenotypeSettings())
-    text = to_urdf(develop(genotype, BodyLimits(), 3), name="r9")
-    assert text == to_urdf(develop(genotype, BodyLimits(), 3), name="r9")
+    text = to_urdf(develop(genotype, BodySettings(), 3), name="r9")
+    assert text == to_urdf(develop(genotype, BodySettings(), 3), name="r9")
     root = ET.fromstring(text)
     assert root.get("name") == "r9"
     links = root.findall("link")
@@ -165,7 +246,7 @@ def test_urdf_is_a_pure_function_and_well_formed() -> None:
 
 
 def test_robot_name_is_escaped(client: int) -> None:
-    robot = develop(from_text({"C": "C addf AJ1(2,2,2)"}), BodyLimits(), 1)
+    robot = develop(from_text({"C": "C addf AJ1(2,2,2)"}), BodySettings(), 1)
     name = 'run "a&b" <1>'
     text = to_urdf(robot, name=name)
     assert ET.fromstring(text).get("name") == name
@@ -178,7 +259,7 @@ def test_robot_name_is_escaped(client: int) -> None:
 
 def test_bodies_without_joints_load(client: int) -> None:
     for rule in ("C", "C addf B addl B"):
-        robot = develop(from_text({"C": rule}), BodyLimits(), 1)
+        robot = develop(from_text({"C": rule}), BodySettings(), 1)
         body_id = load(robot, client)
         assert revolute(body_id, client) == []
         assert math.isclose(

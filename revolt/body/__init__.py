@@ -11,7 +11,8 @@ from revolt.body.modules import (
     HINGE_LIMIT,
     HINGE_VELOCITY,
     MASS,
-    BodyLimits,
+    SENSOR,
+    BodySettings,
 )
 from revolt.body.urdf import to_urdf
 
@@ -24,8 +25,9 @@ __all__ = [
     "HINGE_LIMIT",
     "HINGE_VELOCITY",
     "MASS",
+    "SENSOR",
     "Body",
-    "BodyLimits",
+    "BodySettings",
     "Module",
     "Robot",
     "descriptors",

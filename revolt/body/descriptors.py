@@ -1,7 +1,8 @@
 """Morphological descriptors of a body (after Miras et al. 2018), as plain numbers.
 
 Counts come from the module tree; shape measures from the grid cells. ``size`` is the
-absolute size n = bricks + joints + 1.
+absolute size n = bricks + joints + 1. Touch sensors take no cell and are left out of
+every measure but their own count, ``sensors``.
 
 - ``bricks``, ``joints``: module counts; ``horizontal_joints`` / ``vertical_joints`` split
   the joints by orientation.
@@ -43,18 +44,21 @@ DESCRIPTOR_NAMES: tuple[str, ...] = (
     "coverage",
     "proportion",
     "symmetry",
+    "sensors",
 )
 
 
 def descriptors(body: Body) -> dict[str, float]:
     """The descriptors of ``body``, keyed by the names in :data:`DESCRIPTOR_NAMES`."""
-    n = len(body.modules)
-    children = {m.index: len(body.children(m.index)) for m in body.modules}
-    limbs = [m for m in body.modules if m.kind != CORE]
+    structure = body.structure
+    n = len(structure)
+    placed = {m.index for m in structure}
+    children = {
+        m.index: sum(1 for c in body.children(m.index).values() if c in placed) for m in structure
+    }
+    limbs = [m for m in structure if m.kind != CORE]
     branching_modules = sum(
-        1
-        for m in body.modules
-        if m.kind in (CORE, BRICK) and children[m.index] == len(SLOTS[m.kind])
+        1 for m in structure if m.kind in (CORE, BRICK) and children[m.index] == len(SLOTS[m.kind])
     )
     extremities = sum(1 for m in limbs if children[m.index] == 0)
     extensiveness = sum(1 for m in limbs if children[m.index] == 1)
@@ -77,6 +81,7 @@ def descriptors(body: Body) -> dict[str, float]:
         "coverage": n / (width * height),
         "proportion": min(width, height) / max(width, height),
         "symmetry": max(_mirror_share(body, axis=0), _mirror_share(body, axis=1)),
+        "sensors": body.sensors,
     }
     return {key: float(values[key]) for key in DESCRIPTOR_NAMES}
 
@@ -93,7 +98,7 @@ def _limb_limit(n: int) -> int:
 
 
 def _extent(body: Body, axis: int) -> int:
-    values = [m.cell[axis] for m in body.modules]
+    values = [m.cell[axis] for m in body.structure]
     return max(values) - min(values) + 1
 
 
@@ -102,8 +107,8 @@ def _mirror_share(body: Body, axis: int) -> float:
 
     ``axis`` 0 mirrors across the x line through the core (y -> -y), 1 across the y line.
     """
-    kinds = {m.cell: m.kind for m in body.modules}
-    off_line = [m for m in body.modules if m.cell[1 - axis] != 0]
+    kinds = {m.cell: m.kind for m in body.structure}
+    off_line = [m for m in body.structure if m.cell[1 - axis] != 0]
     if not off_line:
         return 1.0
     matched = sum(1 for m in off_line if kinds.get(_mirror(m, axis)) == m.kind)

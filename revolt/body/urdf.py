@@ -1,21 +1,17 @@
-"""URDF text of a robot: one link per brick and core, two per hinge (frame and servo).
+"""URDF text of a robot: one link per brick, sensor and core, two per hinge (frame, servo).
 
-Layout. The core's link is the URDF root, at the origin. Every link frame is
-axis-aligned with the robot (no rotations anywhere), so each box is written with its
-extents already turned into the robot's x, y, z, and each joint origin is a plain offset.
-Modules are placed along the chain with their real sizes (the grid only decides which
-cells are taken), and every box's bottom lies on the plane of the core's bottom, so the
-robot is flat at rest.
+The core's link is the URDF root, at the origin. Every link frame is axis-aligned with
+the robot (no rotations anywhere), so each box is written with its extents already turned
+into the robot's x, y, z, and each joint origin is a plain offset. Where the modules sit
+is the body's layout:
 
-Hinges. The frame is fixed to its parent's face; the servo turns about the hinge axis at
-the joint between frame and servo and carries the hinge's child. A horizontal hinge (AJ1)
-turns about the robot's z axis, so it swings its child left and right in the ground
-plane; a vertical hinge (AJ2) is the same hinge turned 90 degrees about its attachment
-axis: it turns about the horizontal axis perpendicular to the attachment direction, so it
-lifts its child up and down. Its boxes stand on edge (their width becomes their height).
-
-Modules of different lengths can overlap physically though their cells differ; the
-simulator loads robots without self-collision, so such overlaps exert no forces.
+- ``robogen`` (:mod:`revolt.body.robogen`): the original system's layout, each child at
+  the centre of its parent's slot face, at its parent's height;
+- ``flat`` (revolt 0.1, kept so that its results replay): modules placed end to end with
+  their real sizes (the grid only decides which cells are taken), and every box's bottom
+  on the plane of the core's bottom, so the robot is flat at rest. Its horizontal hinge
+  (AJ1) turns about the robot's z axis and swings its child; its vertical hinge (AJ2)
+  turns about the horizontal axis across the limb and lifts it, with its boxes on edge.
 """
 
 from __future__ import annotations
@@ -23,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
+from revolt.body import robogen
 from revolt.body.develop import Body, Module, Robot
 from revolt.body.modules import (
     BRICK,
@@ -37,18 +34,16 @@ from revolt.body.modules import (
     HINGE_EFFORT,
     HINGE_LIMIT,
     HINGE_VELOCITY,
+    SENSOR,
+    SENSOR_MASS,
+    SENSOR_SIZE,
     SERVO_MASS,
     SERVO_SIZE,
 )
 
 Vec = tuple[float, float, float]
 
-COLOURS = {
-    CORE: "1 0.85 0 1",
-    BRICK: "0.1 0.3 0.9 1",
-    "frame": "0.85 0.1 0.1 1",
-    "servo": "0.6 0.05 0.05 1",
-}
+COLOURS = robogen.COLOURS
 #: The plane every box rests on, relative to the core's centre.
 BOTTOM = -CORE_SIZE[2] / 2
 HINGE_LENGTH = FRAME_SIZE[0] + SERVO_SIZE[0]
@@ -71,6 +66,77 @@ def to_urdf(robot: Robot, name: str = "robot") -> str:
 
     Revolute joints are named ``joint0..jointN-1`` in joint order.
     """
+    if robot.body.layout == "flat":
+        return _flat_urdf(robot, name)
+    return _links_urdf(robogen.links(robot.body), name)
+
+
+def _links_urdf(links: list[robogen.Link], name: str) -> str:
+    """URDF text of laid-out links (each joined to its parent, fixed or revolute)."""
+    lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(name)}>"]
+    frames = {link.name: link.frame for link in links}
+    for link in links:
+        lines += _link_of(link)
+        if link.parent is not None:
+            origin = _vec(_minus(link.frame, frames[link.parent]))
+            kind = "fixed" if link.joint is None else "revolute"
+            joint = link.joint or f"{link.name}_fixed"
+            lines += [
+                f'  <joint name="{joint}" type="{kind}">',
+                f'    <parent link="{link.parent}"/><child link="{link.name}"/>',
+                f'    <origin xyz="{origin}" rpy="0 0 0"/>',
+            ]
+            if link.joint is not None:
+                lines += [
+                    f'    <axis xyz="{_vec(link.axis)}"/>',
+                    f'    <limit lower="{-HINGE_LIMIT}" upper="{HINGE_LIMIT}" '
+                    f'effort="{HINGE_EFFORT}" velocity="{HINGE_VELOCITY}"/>',
+                ]
+            lines.append("  </joint>")
+    lines.append("</robot>")
+    return "\n".join(lines) + "\n"
+
+
+def _link_of(link: robogen.Link) -> list[str]:
+    """A link with the inertia of its boxes' masses (each a solid box) and every box shape."""
+    massive = [box for box in link.boxes if box.mass > 0.0]
+    mass = sum(box.mass for box in massive)
+    cx, cy, cz = (sum(box.mass * box.offset[k] for box in massive) / mass for k in range(3))
+    centre = (cx, cy, cz)
+    inertia = [0.0, 0.0, 0.0]
+    for box in massive:
+        x, y, z = box.extents
+        dx, dy, dz = (box.offset[k] - centre[k] for k in range(3))
+        m = box.mass
+        # Solid-box inertia about the box centre, moved to the link's centre of mass.
+        inertia[0] += m * (y * y + z * z) / 12 + m * (dy * dy + dz * dz)
+        inertia[1] += m * (x * x + z * z) / 12 + m * (dx * dx + dz * dz)
+        inertia[2] += m * (x * x + y * y) / 12 + m * (dx * dx + dy * dy)
+    lines = [
+        f'  <link name="{link.name}">',
+        f'    <inertial><origin xyz="{_vec(centre)}" rpy="0 0 0"/><mass value="{_num(mass)}"/>'
+        f'<inertia ixx="{_num(inertia[0])}" ixy="0" ixz="0" iyy="{_num(inertia[1])}" iyz="0" '
+        f'izz="{_num(inertia[2])}"/></inertial>',
+    ]
+    for k, box in enumerate(link.boxes):
+        origin = f'<origin xyz="{_vec(box.offset)}" rpy="0 0 0"/>'
+        geometry = f'<geometry><box size="{_vec(box.extents)}"/></geometry>'
+        colour = robogen.COLOURS[box.colour]
+        lines.append(
+            f"    <visual>{origin}{geometry}"
+            f'<material name="{link.name}_colour{k}"><color rgba="{colour}"/></material></visual>'
+        )
+        lines.append(f"    <collision>{origin}{geometry}</collision>")
+    lines.append("  </link>")
+    return lines
+
+
+def _minus(a: Vec, b: Vec) -> Vec:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _flat_urdf(robot: Robot, name: str) -> str:
+    """The flat layout of revolt 0.1, unchanged so that its results replay bit for bit."""
     # The name may come from an experiment's name (replays): escape it for the attribute.
     lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(name)}>"]
     core = _Box("core", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), CORE_SIZE, CORE_MASS, COLOURS[CORE])
@@ -82,7 +148,10 @@ def to_urdf(robot: Robot, name: str = "robot") -> str:
     for module in robot.body.modules[1:]:
         parent = mount_link[module.parent if module.parent is not None else 0]
         anchor = anchors[module.index]
-        if module.kind == BRICK:
+        if module.kind == SENSOR:
+            sensor = _sensor(module, anchor)
+            lines += _link(sensor) + _fixed(parent, sensor)
+        elif module.kind == BRICK:
             brick = _brick(module, anchor)
             lines += _link(brick) + _fixed(parent, brick)
             mount_link[module.index] = brick
@@ -142,6 +211,15 @@ def _brick(module: Module, anchor: tuple[float, float]) -> _Box:
     return _Box(
         f"brick{module.index}", (x, y, z), (0.0, 0.0, 0.0), BRICK_SIZE, BRICK_MASS, COLOURS[BRICK]
     )
+
+
+def _sensor(module: Module, anchor: tuple[float, float]) -> _Box:
+    """A sensor on the flat layout: on its parent's face, its bottom on the ground plane."""
+    dx, dy = module.direction
+    half = SENSOR_SIZE[0] / 2
+    extents = _extents(module, SENSOR_SIZE)
+    at = (anchor[0] + dx * half, anchor[1] + dy * half, BOTTOM + extents[2] / 2)
+    return _Box(f"sensor{module.index}", at, (0.0, 0.0, 0.0), extents, SENSOR_MASS, COLOURS[SENSOR])
 
 
 def _hinge(module: Module, anchor: tuple[float, float]) -> tuple[_Box, _Box]:

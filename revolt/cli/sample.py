@@ -12,7 +12,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from revolt.body import BodyLimits, Robot, descriptors, save_body_png, to_urdf
+from revolt.body import BodySettings, Robot, descriptors, save_body_png, to_urdf
 from revolt.cli.parsing import flags_for
 from revolt.config import load_config
 from revolt.errors import UsageError
@@ -111,10 +111,10 @@ def sample(
 
 def _settings(
     config_path: Path | None, profile: str, experiment: str | None
-) -> tuple[GenotypeSettings, BodyLimits, SimSettings]:
+) -> tuple[GenotypeSettings, BodySettings, SimSettings]:
     """The built-in defaults, or those of an experiment of a config file."""
     if config_path is None:
-        return GenotypeSettings(), BodyLimits(), SimSettings()
+        return GenotypeSettings(), BodySettings(), SimSettings()
     config = load_config(config_path, profile, [experiment] if experiment else None)[0]
     return config.genotype, config.body, config.simulation
 

@@ -8,6 +8,7 @@ uninterrupted run would have drawn.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Generic
@@ -28,7 +29,13 @@ from revolt.evolution.individual import (
     default_id,
 )
 from revolt.evolution.nsga2 import non_dominated_ranks
-from revolt.evolution.selection import tournament, tournament_survivors, truncation
+from revolt.evolution.selection import (
+    distinct_winners,
+    tournament,
+    tournament_survivors,
+    tournament_with_replacement,
+    truncation,
+)
 from revolt.evolution.settings import EvolutionSettings
 from revolt.measures import quartiles, valid_mask
 
@@ -206,13 +213,18 @@ def _breed(
     rng: np.random.Generator,
 ) -> tuple[list[G], list[tuple[str, ...]]]:
     """``lam`` offspring genotypes and, for each, the ids of its parents."""
-    fitness = scores([p.measures for p in parents], settings)
+    judged = settings
+    if settings.parent_fitness == "speed":
+        judged = dataclasses.replace(settings, formulation="speed")
+    fitness = scores([p.measures for p in parents], judged)
+    pick = _parent_picker(fitness, settings, rng)
     genotypes: list[G] = []
     lineage: list[tuple[str, ...]] = []
     for _ in range(settings.lam):
-        mother = parents[tournament(fitness, settings.tournament_k, rng)]
+        first = pick(None)
+        mother = parents[first]
         if rng.random() < settings.crossover_rate:
-            father = parents[tournament(fitness, settings.tournament_k, rng)]
+            father = parents[pick(first)]
             child = variation.crossover(mother.genotype, father.genotype, rng)
             ancestry: tuple[str, ...] = (mother.id, father.id)
         else:
@@ -224,6 +236,25 @@ def _breed(
     return genotypes, lineage
 
 
+def _parent_picker(
+    fitness: np.ndarray, settings: EvolutionSettings, rng: np.random.Generator
+) -> Callable[[int | None], int]:
+    """``pick(other)``: a parent's index by tournament; not ``other`` when asked (revolve)."""
+    k = settings.tournament_k
+    if settings.tournament == "distinct":
+        return lambda other: tournament(fitness, k, rng)
+
+    def pick(other: int | None) -> int:
+        # The original draws its parents as distinct robots: a second parent equal to
+        # the first is drawn again (a population of one can only mate with itself).
+        while True:
+            winner = tournament_with_replacement(fitness, k, rng)
+            if winner != other or len(fitness) == 1:
+                return winner
+
+    return pick
+
+
 def _survivor_indices(
     pool: list[Individual[G, M]], settings: EvolutionSettings, rng: np.random.Generator
 ) -> np.ndarray:
@@ -232,6 +263,8 @@ def _survivor_indices(
     # NSGA-II's scores are its crowded comparison, so truncation on them is Deb's survival.
     if settings.formulation == "nsga2" or settings.survivors == "truncation":
         return truncation(fitness, keep)
+    if settings.tournament == "revolve":
+        return distinct_winners(fitness, keep, settings.tournament_k, rng)
     return tournament_survivors(fitness, keep, settings.tournament_k, rng)
 
 

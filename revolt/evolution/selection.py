@@ -47,3 +47,42 @@ def truncation(scores: FloatArray, n: int) -> IntArray:
 def _check_count(n: int, pool: int) -> None:
     if not 0 <= n <= pool:
         raise UsageError(f"cannot select {n} survivors from a pool of {pool}")
+
+
+def tournament_with_replacement(scores: FloatArray, k: int, rng: np.random.Generator) -> int:
+    """Index of the winner among ``k`` individuals drawn with replacement (the original).
+
+    A tie goes to the candidate drawn first.
+    """
+    if len(scores) == 0:
+        raise UsageError("a tournament needs at least one individual")
+    candidates = rng.integers(len(scores), size=k)
+    return int(candidates[np.argmax(scores[candidates])])
+
+
+def distinct_winners(
+    scores: FloatArray, n: int, k: int, rng: np.random.Generator, patience: int = 10_000
+) -> IntArray:
+    """``n`` distinct indices, each the winner of a tournament over the whole pool.
+
+    As in the original, a tournament whose winner was chosen already is run again. After
+    ``patience`` fruitless tournaments in a row (a pool of many ties, where the last
+    unchosen robot almost never wins) the best unchosen robot is taken instead, so the
+    selection always ends.
+    """
+    _check_count(n, len(scores))
+    chosen: list[int] = []
+    taken = np.zeros(len(scores), dtype=bool)
+    misses = 0
+    while len(chosen) < n:
+        winner = tournament_with_replacement(scores, k, rng)
+        if taken[winner]:
+            misses += 1
+            if misses < patience:
+                continue
+            free = np.flatnonzero(~taken)
+            winner = int(free[np.argmax(scores[free])])
+        misses = 0
+        taken[winner] = True
+        chosen.append(winner)
+    return np.asarray(chosen, dtype=np.int64)

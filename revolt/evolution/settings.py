@@ -10,6 +10,8 @@ from revolt.errors import ConfigError
 
 FORMULATIONS = ("speed", "nsga2", "weighted", "constrained")
 SURVIVORS = ("tournament", "truncation")
+TOURNAMENTS = ("revolve", "distinct")
+PARENT_FITNESS = ("speed", "formulation")
 
 
 @dataclass(frozen=True)
@@ -30,6 +32,16 @@ class EvolutionSettings:
     pool) or ``truncation`` (the best mu). NSGA-II always keeps its survivors by rank and
     crowding distance (Deb 2002), the elitist step that defines it.
 
+    ``tournament`` is how a tournament draws: ``revolve`` as the original system (its k
+    candidates are drawn with replacement; the two parents of a child are two different
+    robots; survivor tournaments run over the whole pool and a robot already chosen is
+    drawn again), or ``distinct`` (revolt 0.1: k distinct candidates; parents drawn
+    independently, so a robot may mate with itself; each survivor leaves the pool).
+    ``parent_fitness`` is what parent tournaments compare: ``speed`` in every formulation
+    (the original: its NSGA-II experiment picked parents by speed and kept survivors by
+    rank and crowding) or ``formulation`` (revolt 0.1: the formulation's own ranking, the
+    crowded comparison for NSGA-II).
+
     ``hypervolume_reference`` is the point, in (speed, remaining charge), from which each
     generation's hypervolume is measured.
     """
@@ -45,13 +57,17 @@ class EvolutionSettings:
     weights: tuple[float, float] = (0.5, 0.5)
     energy_limit: float = 5.0
     hypervolume_reference: tuple[float, float] = (0.0, 0.0)
+    tournament: str = "revolve"
+    parent_fitness: str = "speed"
 
     def __post_init__(self) -> None:
+        _check_choice("tournament", self.tournament, TOURNAMENTS)
+        _check_choice("parent_fitness", self.parent_fitness, PARENT_FITNESS)
         _check_int("mu", self.mu, low=1)
         _check_int("lam", self.lam, low=1)
         _check_int("generations", self.generations, low=0)
         _check_int("tournament_k", self.tournament_k, low=1)
-        if self.tournament_k > self.mu:
+        if self.tournament_k > self.mu and self.tournament == "distinct":
             # Parents are drawn from the mu survivors, k distinct at a time.
             raise ConfigError(
                 "tournament_k", f"must be at most mu ({self.mu}) (got {self.tournament_k})"

@@ -21,7 +21,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
-from revolt.body import BodyLimits, Robot, descriptors, develop
+from revolt.body import BodySettings, Robot, descriptors, develop
 from revolt.genotype import GenotypeSettings, from_json
 from revolt.measures import Measures
 from revolt.sim import Job, SimSettings, failed, simulate
@@ -54,7 +54,7 @@ class EvalTask:
 
     genotype_json: str
     genotype: GenotypeSettings
-    body: BodyLimits
+    body: BodySettings
     simulation: SimSettings
 
     @classmethod

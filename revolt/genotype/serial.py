@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from revolt.errors import UsageError
-from revolt.genotype.alphabet import CORE, MODULE_SYMBOLS, Symbol
+from revolt.genotype.alphabet import CORE, SENSOR, Symbol, rule_names
 from revolt.genotype.lsystem import Genotype
 
 FORMAT = 1
@@ -23,8 +23,8 @@ FORMAT = 1
 def to_json(genotype: Genotype) -> str:
     """The genotype as compact JSON text (identical for equal genotypes)."""
     rules = {
-        name: [[symbol.name, *symbol.params] for symbol in genotype.rules[name]]
-        for name in MODULE_SYMBOLS
+        name: [[symbol.name, *symbol.params] for symbol in rule]
+        for name, rule in genotype.rules.items()
     }
     return json.dumps(
         {"format": FORMAT, "rules": rules}, sort_keys=True, separators=(",", ":"), allow_nan=False
@@ -87,10 +87,12 @@ def parse_rule(text: str) -> tuple[Symbol, ...]:
     return tuple(symbols)
 
 
-def from_text(rules: Mapping[str, str]) -> Genotype:
+def from_text(rules: Mapping[str, str], sensors: bool = False) -> Genotype:
     """A genotype from rule texts (see :func:`parse_rule`).
 
-    A missing C rule is just ``C``; other missing rules are empty.
+    A missing C rule is just ``C``; other missing rules are empty. With ``sensors`` (or
+    an ``ST`` rule given) the genotype has a sensor rule.
     """
-    texts = {name: (CORE if name == CORE else "") for name in MODULE_SYMBOLS} | dict(rules)
+    names = rule_names(sensors or SENSOR in rules)
+    texts = {name: (CORE if name == CORE else "") for name in names} | dict(rules)
     return Genotype({name: parse_rule(text) for name, text in texts.items()})

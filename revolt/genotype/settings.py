@@ -10,6 +10,7 @@ from revolt.errors import ConfigError
 GROUP_LENGTH = 4
 #: Most symbols a developed sentence may reach in the worst case (about 15 s to develop).
 MAX_SENTENCE = 2**24
+MUTATION_RULES = ("revolve", "replace")
 
 
 @dataclass(frozen=True)
@@ -20,14 +21,28 @@ class GenotypeSettings:
     s ~ U{min_groups..max_groups} groups per rule, drawn once per genotype.
     ``max_rule_length`` caps every rule, so mutation cannot grow genomes without bound;
     together with ``iterations`` it bounds the developed sentence (``MAX_SENTENCE``).
+    The original system has no cap; it is a sensible option, kept.
+
+    ``sensors`` gives genotypes the original's touch-sensor module ``ST`` (its own rule,
+    one of the module symbols variation draws); revolt 0.1 had none. ``mutation`` is how
+    delete, swap and add act: ``revolve`` as in the original (swap exchanges two symbols
+    of a rule, delete removes a drawn symbol, add never appends after the last symbol) or
+    ``replace`` (revolt 0.1: swap replaces a symbol with a fresh random one).
     """
 
     iterations: int = 3
     max_rule_length: int = 64
     min_groups: int = 1
     max_groups: int = 3
+    sensors: bool = True
+    mutation: str = "revolve"
 
     def __post_init__(self) -> None:
+        if not isinstance(self.sensors, bool):
+            raise ConfigError("sensors", f"true or false (got {self.sensors!r})")
+        if self.mutation not in MUTATION_RULES:
+            allowed = ", ".join(repr(m) for m in MUTATION_RULES)
+            raise ConfigError("mutation", f"one of {allowed} (got {self.mutation!r})")
         _check_int("iterations", self.iterations, 1, 6)
         _check_int("min_groups", self.min_groups, 1, 100)
         _check_int("max_groups", self.max_groups, self.min_groups, 100)

@@ -6,11 +6,12 @@ act when called, and the evolution loop decides whether to call them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from revolt.genotype.alphabet import CATEGORIES, CORE, MODULE_SYMBOLS, Symbol, random_symbol
+from revolt.genotype.alphabet import CATEGORIES, CORE, Symbol, random_symbol, rule_names
 from revolt.genotype.lsystem import Genotype
 from revolt.genotype.settings import GenotypeSettings
 
@@ -23,22 +24,26 @@ def random_genotype(rng: np.random.Generator, settings: GenotypeSettings) -> Gen
     """A genotype whose rules are each ``s`` groups of brain, mount, module and move symbols.
 
     ``s`` is drawn once per genotype from U{min_groups..max_groups}; the C rule starts with C.
+    With sensors there is a sensor rule, and a module symbol is a sensor now and then.
     """
     groups = int(rng.integers(settings.min_groups, settings.max_groups + 1))
+    sensors = settings.sensors
     rules: dict[str, tuple[Symbol, ...]] = {}
-    for name in MODULE_SYMBOLS:
-        body = tuple(random_symbol(category, rng) for _ in range(groups) for category in GROUP)
+    for name in rule_names(sensors):
+        body = tuple(
+            random_symbol(category, rng, sensors) for _ in range(groups) for category in GROUP
+        )
         rules[name] = (Symbol(CORE), *body) if name == CORE else body
     return Genotype(rules)
 
 
 def crossover(a: Genotype, b: Genotype, rng: np.random.Generator) -> Genotype:
     """A child whose every rule is copied whole from a parent chosen at random."""
-    picks = rng.integers(2, size=len(MODULE_SYMBOLS))
+    picks = rng.integers(2, size=len(a.names))
     return Genotype(
         {
             name: (a if pick == 0 else b).rules[name]
-            for name, pick in zip(MODULE_SYMBOLS, picks, strict=True)
+            for name, pick in zip(a.names, picks, strict=True)
         }
     )
 
@@ -46,30 +51,106 @@ def crossover(a: Genotype, b: Genotype, rng: np.random.Generator) -> Genotype:
 def mutate(genotype: Genotype, rng: np.random.Generator, settings: GenotypeSettings) -> Genotype:
     """Delete, swap or add one symbol in one rule, each chosen uniformly.
 
-    The C that opens the core rule is never deleted or swapped. An add that would pass
+    The C that opens the core rule is never deleted or moved. An add that would pass
     ``max_rule_length`` and a delete or swap on a rule with nothing to change leave the
     genotype as it is; a rule longer than the cap (from an older setting) is trimmed.
+    How each acts is ``settings.mutation`` (see :class:`GenotypeSettings`).
     """
-    name = MODULE_SYMBOLS[int(rng.integers(len(MODULE_SYMBOLS)))]
+    names = genotype.names
+    name = names[int(rng.integers(len(names)))]
     kind = MUTATIONS[int(rng.integers(len(MUTATIONS)))]
     rule = list(genotype.rules[name])
-    first = 1 if name == CORE else 0  # positions before `first` are fixed
-    if kind == "add" and len(rule) < settings.max_rule_length:
-        position = int(rng.integers(first, len(rule) + 1))
-        rule.insert(position, _random_any(rng))
-    elif kind in ("delete", "swap") and len(rule) > first:
-        position = int(rng.integers(first, len(rule)))
-        if kind == "delete":
-            del rule[position]
-        else:
-            rule[position] = _random_any(rng)
+    act = _ORIGINAL if settings.mutation == "revolve" else _REPLACING
+    act[kind](rule, 1 if name == CORE else 0, rng, settings, genotype.sensors)
     return genotype.replace_rule(name, tuple(rule[: settings.max_rule_length]))
 
 
-def _random_any(rng: np.random.Generator) -> Symbol:
+Rule = list[Symbol]
+
+
+def _replacing_add(
+    rule: Rule, first: int, rng: np.random.Generator, settings: GenotypeSettings, sensors: bool
+) -> None:
+    """revolt 0.1: insert anywhere after the fixed part, the end included."""
+    if len(rule) < settings.max_rule_length:
+        rule.insert(int(rng.integers(first, len(rule) + 1)), _random_any(rng, sensors))
+
+
+def _replacing_delete(
+    rule: Rule, first: int, rng: np.random.Generator, settings: GenotypeSettings, sensors: bool
+) -> None:
+    """revolt 0.1: remove the symbol at a position drawn past the fixed part."""
+    if len(rule) > first:
+        del rule[int(rng.integers(first, len(rule)))]
+
+
+def _replacing_swap(
+    rule: Rule, first: int, rng: np.random.Generator, settings: GenotypeSettings, sensors: bool
+) -> None:
+    """revolt 0.1: replace the symbol at a drawn position with a fresh random one."""
+    if len(rule) > first:
+        rule[int(rng.integers(first, len(rule)))] = _random_any(rng, sensors)
+
+
+def _original_add(
+    rule: Rule, first: int, rng: np.random.Generator, settings: GenotypeSettings, sensors: bool
+) -> None:
+    """The original: insert before an existing symbol (never after the last one).
+
+    The core rule keeps its C first. An empty rule (which the original cannot mutate
+    this way) gets the symbol as its first one.
+    """
+    if len(rule) >= settings.max_rule_length:
+        return
+    position = int(rng.integers(first, len(rule))) if len(rule) > first else len(rule)
+    rule.insert(position, _random_any(rng, sensors))
+
+
+def _original_delete(
+    rule: Rule, first: int, rng: np.random.Generator, settings: GenotypeSettings, sensors: bool
+) -> None:
+    """The original: draw a symbol of the rule; remove its first occurrence unless it is C."""
+    if len(rule) <= 1:
+        return
+    drawn = rule[int(rng.integers(len(rule)))]
+    if drawn.name != CORE:
+        rule.remove(drawn)
+
+
+def _original_swap(
+    rule: Rule, first: int, rng: np.random.Generator, settings: GenotypeSettings, sensors: bool
+) -> None:
+    """The original: draw two symbols (with replacement) and exchange their positions.
+
+    Positions are those of each symbol's first occurrence, and a draw of the C leaves the
+    rule as it is, so the C always stays first.
+    """
+    if len(rule) <= 1:
+        return
+    drawn = [rule[int(k)] for k in rng.integers(len(rule), size=2)]
+    if any(symbol.name == CORE for symbol in drawn):
+        return
+    i, j = (rule.index(symbol) for symbol in drawn)
+    rule[i], rule[j] = rule[j], rule[i]
+
+
+_Act = Callable[[Rule, int, np.random.Generator, GenotypeSettings, bool], None]
+_ORIGINAL: dict[str, _Act] = {
+    "delete": _original_delete,
+    "swap": _original_swap,
+    "add": _original_add,
+}
+_REPLACING: dict[str, _Act] = {
+    "delete": _replacing_delete,
+    "swap": _replacing_swap,
+    "add": _replacing_add,
+}
+
+
+def _random_any(rng: np.random.Generator, sensors: bool) -> Symbol:
     """A symbol from a uniformly chosen category."""
     categories = tuple(CATEGORIES)
-    return random_symbol(categories[int(rng.integers(len(categories)))], rng)
+    return random_symbol(categories[int(rng.integers(len(categories)))], rng, sensors)
 
 
 @dataclass(frozen=True)

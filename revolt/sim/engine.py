@@ -21,7 +21,7 @@ from revolt.body import Robot, to_urdf
 from revolt.brain import Brain
 from revolt.measures import Measures
 from revolt.sim.recording import Recorder
-from revolt.sim.settings import SimSettings
+from revolt.sim.settings import ENGINES, SimSettings
 
 __all__ = [
     "ENGINES",
@@ -35,8 +35,6 @@ __all__ = [
     "warm_up",
 ]
 
-#: The engines revolt can simulate with, by the name ``[simulation] engine`` takes.
-ENGINES = ("pybullet",)
 #: The Python distribution that carries each engine (its version is recorded with results).
 _DISTRIBUTIONS = {"pybullet": "pybullet"}
 
@@ -96,7 +94,7 @@ def engine_version(name: str) -> str:
 
 def simulate(job: Job, recorder: Recorder | None = None) -> Measures:
     """Simulate one job with its settings' engine, optionally recorded."""
-    engine = get_engine(_engine_name(job.settings))
+    engine = get_engine(job.settings.engine)
     if recorder is None:
         return engine.run([job])[0]
     return engine.run_recorded(job, recorder)
@@ -108,10 +106,6 @@ def warm_up() -> None:
     for name in ENGINES:
         if engine_version(name) != "not installed":
             get_engine(name).warm_up()
-
-
-def _engine_name(settings: SimSettings) -> str:
-    return str(getattr(settings, "engine", "pybullet"))
 
 
 def scratch_dir(pid: int) -> str:

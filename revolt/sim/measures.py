@@ -6,8 +6,9 @@ import math
 from collections.abc import Iterable, Sequence
 
 from revolt.measures import REST_POSE, Measures, Pose
+from revolt.sim.settings import SimSettings
 
-__all__ = ["Measures", "Pose", "balance", "exploit", "failed", "speed_cm_s"]
+__all__ = ["Measures", "Pose", "balance", "exploit", "failed", "speed_cm_s", "speed_seconds"]
 
 
 def failed(
@@ -39,6 +40,15 @@ def speed_cm_s(start: Sequence[float], end: Sequence[float], seconds: float) -> 
     if seconds <= 0.0:
         return 0.0
     return 100.0 * math.hypot(end[0] - start[0], end[1] - start[1]) / seconds
+
+
+def speed_seconds(settings: SimSettings, lifetime: float) -> float:
+    """The time a run's speed is measured over (``settings.speed_time``).
+
+    ``lifetime``: the time actually run, shorter when the battery ran out; ``duration``:
+    the whole evaluation, the robot standing still after its battery ran out.
+    """
+    return lifetime if settings.speed_time == "lifetime" else settings.duration
 
 
 def balance(rolls: Iterable[float], pitches: Iterable[float]) -> float:

@@ -25,9 +25,10 @@ import numpy as np
 from revolt.errors import RevoltError
 from revolt.measures import Measures, Pose
 from revolt.sim.battery import discharge, make_meter
-from revolt.sim.bullet import pb
+from revolt.sim.bullet import pb, silenced
+from revolt.sim.collisions import first_overlap
 from revolt.sim.engine import Job, scratch_dir
-from revolt.sim.measures import balance, exploit, failed, speed_cm_s
+from revolt.sim.measures import balance, exploit, failed, speed_cm_s, speed_seconds
 from revolt.sim.recording import Camera, ControlState, Frame, Recorder
 from revolt.sim.settings import SimSettings
 
@@ -77,8 +78,16 @@ class World:
         c = self.client
         with open(self._urdf_path, "w", encoding="utf-8") as handle:
             handle.write(urdf)
+        flags = 0
+        if settings.self_collision:
+            # Each rigid part becomes one link (as in the original's SDF), and parts
+            # collide unless a hinge joins them (PyBullet leaves parent and child alone).
+            flags = pb.URDF_MERGE_FIXED_LINKS | pb.URDF_USE_SELF_COLLISION
         try:
-            body: int = pb.loadURDF(self._urdf_path, (0.0, 0.0, 0.0), physicsClientId=c)
+            with silenced(1):
+                body: int = pb.loadURDF(
+                    self._urdf_path, (0.0, 0.0, 0.0), flags=flags, physicsClientId=c
+                )
         except pb.error as exc:
             raise RevoltError(f"PyBullet could not load the robot's URDF: {exc}") from None
         links = range(-1, pb.getNumJoints(body, physicsClientId=c))
@@ -204,11 +213,26 @@ class BulletEngine:
 PYBULLET = BulletEngine()
 
 
-def _episode(job: Job) -> _Episode:
+def _episode(job: Job) -> _Episode | _Refused:
+    if job.settings.self_collision:
+        overlap = first_overlap(job.urdf)
+        if overlap is not None:
+            return _Refused(job, overlap)
     world = get_world()
     world.reset(job.settings)
     body = world.load(job.urdf, job.settings)
     return _Episode(world.client, body, world.revolute_joints(body), job)
+
+
+class _Refused:
+    """A body discarded at birth: two of its parts overlap before anything moves."""
+
+    def __init__(self, job: Job, overlap: tuple[str, str]) -> None:
+        self.reason = f"body: {overlap[0]} and {overlap[1]} overlap at birth"
+        self.capacity = job.settings.capacity
+
+    def run(self, recorder: Recorder | None) -> Measures:
+        return failed(self.reason, self.capacity)
 
 
 class _Episode:
@@ -233,13 +257,42 @@ class _Episode:
         self.pitches: list[float] = []
 
     def _command(self, t: float) -> None:
-        """Send the brain's targets to the servos (position control within their limits).
-
-        ``setJointMotorControl2`` is used because the array form ignores ``maxVelocity``.
-        """
+        """Send the brain's targets to the servos, as the settings' servo model does."""
         wanted = self.targets(t).tolist()
         if len(wanted) != len(self.joints):
             raise RevoltError(f"brain gave {len(wanted)} targets for {len(self.joints)} joints")
+        if self.settings.servo == "velocity":
+            self._command_velocity(wanted)
+        else:
+            self._command_position(wanted)
+
+    def _command_velocity(self, wanted: list[float]) -> None:
+        """The original's servo: a velocity towards the target, held to the next command.
+
+        The velocity motor is a constraint that reaches the commanded velocity with no
+        more than the hinge's effort, as the original's ODE joint motor does.
+        """
+        s = self.settings
+        gain, top = s.servo_gain, s.servo_speed
+        angles = self.scene.joint_angles()
+        for joint, target, angle, effort in zip(
+            self.joints, wanted, angles, self.efforts, strict=True
+        ):
+            velocity = min(top, max(-top, gain * (target - angle)))
+            pb.setJointMotorControl2(
+                self.body,
+                joint,
+                pb.VELOCITY_CONTROL,
+                targetVelocity=velocity,
+                force=effort,
+                physicsClientId=self.client,
+            )
+
+    def _command_position(self, wanted: list[float]) -> None:
+        """Position control within the hinge's URDF limits (revolt 0.1).
+
+        ``setJointMotorControl2`` is used because the array form ignores ``maxVelocity``.
+        """
         for joint, target, effort, velocity in zip(
             self.joints, wanted, self.efforts, self.velocities, strict=True
         ):
@@ -276,7 +329,7 @@ class _Episode:
             self._sample()
         energy, remaining, _ = discharge(s.capacity, work)
         return Measures(
-            speed=speed_cm_s(self.start, self.last_pose, lifetime),
+            speed=speed_cm_s(self.start, self.last_pose, speed_seconds(s, lifetime)),
             remaining_charge=remaining,
             energy=energy,
             balance=balance(self.rolls, self.pitches),

@@ -8,6 +8,10 @@ from dataclasses import dataclass
 from revolt.errors import ConfigError
 
 POWER_MODES = ("positive", "absolute")
+#: The physics engines a simulation can run on.
+ENGINES = ("pybullet",)
+SERVOS = ("velocity", "position")
+SPEED_TIMES = ("lifetime", "duration")
 
 
 @dataclass(frozen=True)
@@ -20,12 +24,29 @@ class SimSettings:
     to the nearest number of steps per period (8 Hz at 5 ms is exactly 25 steps).
 
     ``power`` is ``"positive"`` (the paper: only positive mechanical work drains the
-    battery) or ``"absolute"`` (the original code: braking costs too). The servos hold
-    each hinge's own URDF limits (0.17658 N m, 5.236 rad/s) under position control.
-    ``solver_iterations`` is PyBullet's ``numSolverIterations`` (its default, 50; 10 runs
-    30-40% faster but changes the physics). ``friction`` is the lateral friction of the
-    ground and of every robot link. The robot starts at the origin, unrotated, with its
-    lowest point ``drop_height`` (m) above the ground; settling counts toward speed.
+    battery) or ``"absolute"`` (the original code: braking costs too).
+
+    ``servo`` is how a hinge follows its target. ``velocity`` is the original's servo: at
+    each control step it commands the joint velocity ``servo_gain`` x (target - angle),
+    at most ``servo_speed`` rad/s (0.9 /s and 1 rad/s in the original), and holds it until
+    the next control step, with no more torque than the hinge's effort (0.17658 N m).
+    ``position`` (revolt 0.1) is the engine's position control within the hinge's URDF
+    limits (0.17658 N m, 5.236 rad/s).
+
+    ``speed_time`` is the time speed is measured over when the battery runs out early:
+    the ``lifetime`` actually run (the paper's text and the original's measure) or the
+    full ``duration``, the robot standing still once its battery is empty.
+
+    ``self_collision``: a robot's own modules collide, as in the original system (links
+    joined by a hinge do not), and a body whose modules already overlap when it is born is
+    discarded, like the original's body analyzer does (an invalid evaluation). revolt 0.1
+    let them pass through each other.
+
+    ``engine`` is the physics engine (:data:`ENGINES`). ``solver_iterations`` is
+    PyBullet's ``numSolverIterations`` (its default, 50; 10 runs 30-40% faster but changes
+    the physics). ``friction`` is the lateral friction of the ground and of every robot
+    link. The robot starts at the origin, unrotated, with its lowest point
+    ``drop_height`` (m) above the ground; settling counts toward speed.
 
     The last two fields are the physical bounds that catch simulator exploits, checked at
     every control step: a core higher than ``max_core_height`` (m) or moving faster than
@@ -47,8 +68,21 @@ class SimSettings:
     drop_height: float = 0.005
     max_core_height: float = 0.5
     max_core_speed: float = 5.0
+    engine: str = "pybullet"
+    servo: str = "velocity"
+    servo_gain: float = 0.9
+    servo_speed: float = 1.0
+    speed_time: str = "lifetime"
+    self_collision: bool = True
 
     def __post_init__(self) -> None:
+        _check_choice("engine", self.engine, ENGINES)
+        _check_choice("servo", self.servo, SERVOS)
+        _check_choice("speed_time", self.speed_time, SPEED_TIMES)
+        _check_range("servo_gain", self.servo_gain, 0.0, 1000.0, "1/s")
+        _check_range("servo_speed", self.servo_speed, 0.0, 1000.0, "rad/s")
+        if not isinstance(self.self_collision, bool):
+            raise ConfigError("self_collision", f"true or false (got {self.self_collision!r})")
         _check_range("duration", self.duration, 0.0, 3600.0, "s")
         _check_range("timestep", self.timestep, 1e-4, 0.05, "s")
         _check_rate("control_hz", self.control_hz, self.timestep)
@@ -83,6 +117,12 @@ class SimSettings:
     def sample_every(self) -> int:
         """Physics steps between two pose samples for the balance."""
         return max(1, round(1.0 / (self.sample_hz * self.timestep)))
+
+
+def _check_choice(key: str, value: object, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        choices = ", ".join(repr(a) for a in allowed)
+        raise ConfigError(key, f"must be one of {choices} (got {value!r})")
 
 
 def _is_number(value: object) -> bool:
