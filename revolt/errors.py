@@ -1,4 +1,9 @@
-"""Errors that the CLI turns into one-line messages and exit codes."""
+"""Errors that the CLI turns into one-line messages and exit codes.
+
+Exit codes: 0 success, 1 runtime failure (:class:`RevoltError`), 2 usage, configuration or
+unusable database (:class:`UsageError`, :class:`StoreError`), 130 Ctrl-C
+(``KeyboardInterrupt``), 143 SIGTERM (:class:`Terminated`).
+"""
 
 from __future__ import annotations
 
@@ -36,3 +41,39 @@ class StoreError(RevoltError):
     """The database cannot be used (corrupt, not revolt's, incompatible)."""
 
     exit_code = 2
+
+
+class WaitTimeout(RevoltError):
+    """A bounded wait ran out: ``what`` did not happen within ``seconds``.
+
+    ``setting`` names what sets the bound (``timeout`` of :func:`revolt.store.open_store`);
+    :meth:`under` gives the same error naming another one, e.g. a command-line flag.
+    """
+
+    def __init__(self, what: str, seconds: float, setting: str) -> None:
+        super().__init__(f"{what} within {seconds:g} s ({setting})")
+        self.what = what
+        self.seconds = seconds
+        self.setting = setting
+
+    def under(self, setting: str) -> WaitTimeout:
+        """The same error, naming ``setting`` as what sets the bound."""
+        return WaitTimeout(self.what, self.seconds, setting)
+
+
+class RunBusy(UsageError):
+    """Another driver holds the lease of the run this one was asked to work on."""
+
+
+class LeaseLost(RevoltError):
+    """This driver's lease was taken over (it looked dead); it must stop writing the run."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C would be, so that it stops a command the same way.
+
+    It is a ``KeyboardInterrupt`` so that every clean-up written for Ctrl-C (workers
+    stopped, the run marked ``interrupted``, half-written files removed) runs for it too.
+    """
+
+    exit_code = 143

@@ -18,7 +18,7 @@ from typing import Any
 
 from revolt import __version__
 from revolt.config import ExperimentConfig
-from revolt.errors import ConfigError, UsageError
+from revolt.errors import ConfigError, LeaseLost, StoreError, UsageError
 from revolt.evolution import (
     GenerationResult,
     Individual,
@@ -30,7 +30,7 @@ from revolt.executor import Executor
 from revolt.genotype import Genotype, LSystemVariation, from_json, to_json
 from revolt.sim import Measures
 from revolt.sim.pool import EvalTask
-from revolt.store import RobotRow, Store, robot_id
+from revolt.store import DEFAULT_STALE_AFTER, Lease, RobotRow, RunRecord, Store, robot_id
 
 Robot = Individual[Genotype, Measures]
 
@@ -60,19 +60,28 @@ def run_experiments(
     executor: Executor,
     resume: bool = False,
     on_progress: ProgressCallback | None = None,
+    stale_after: float = DEFAULT_STALE_AFTER,
 ) -> None:
     """Evolve every repetition of every experiment in ``configs`` into ``store``.
 
     Without ``resume`` an experiment already in the store is refused; with it, a stored
     experiment must have been created with the same science config, and each of its runs
-    continues after its last committed generation (finished runs are skipped).
+    continues after its last committed generation (finished runs are skipped, once their
+    stored generations are checked).
+
+    Each run is worked on under its lease (:meth:`Store.holding`): a run another live
+    driver works on is refused with :class:`~revolt.errors.RunBusy` before anything about
+    it changes; one whose driver is gone (no heartbeat for ``stale_after`` seconds, or its
+    process on this machine has ended) is taken over.
     """
     report = on_progress or (lambda _p: None)
     experiment_ids = [_prepare_experiment(store, config, resume) for config in configs]
     for config, experiment_id in zip(configs, experiment_ids, strict=True):
         seeds = repetition_seeds(config.seed, config.repetitions)
         for repetition, seed in enumerate(seeds):
-            _run_repetition(store, executor, config, experiment_id, repetition, seed, report)
+            _run_repetition(
+                store, executor, config, experiment_id, repetition, seed, report, stale_after
+            )
 
 
 def _prepare_experiment(store: Store, config: ExperimentConfig, resume: bool) -> int:
@@ -121,49 +130,116 @@ def _run_repetition(
     repetition: int,
     seed: int,
     report: ProgressCallback,
+    stale_after: float,
 ) -> None:
-    generations = config.evolution.generations
     run = store.find_run(experiment_id, repetition)
     if run is not None and run.status == "finished":
-        last = run.generations_done - 1
-        report(Progress(config.name, repetition, last, generations, "skipped"))
+        _skip_finished(store, run, config, report)
         return
     run_id = run.id if run is not None else store.create_run(experiment_id, repetition, seed)
+    # The lease comes first: a driver refused here has changed nothing about the run.
+    with store.holding(run_id, stale_after) as lease:
+        run = store.find_run(experiment_id, repetition)
+        if run is not None and run.status == "finished":  # finished before the lease came
+            _skip_finished(store, run, config, report)
+            return
+        meter = _Meter(config, repetition, report)
+        _evolve_run(store, executor, config, run_id, seed, meter, lease)
+    generations = config.evolution.generations
+    final = meter.last or Progress(config.name, repetition, generations, generations, "")
+    report(dataclasses.replace(final, status="finished", eta_s=0.0))
+
+
+def _evolve_run(
+    store: Store,
+    executor: Executor,
+    config: ExperimentConfig,
+    run_id: int,
+    seed: int,
+    meter: _Meter,
+    lease: Lease,
+) -> None:
+    """Evolve a run whose lease is held from its last committed generation to the end."""
+    generations, repetition = config.evolution.generations, meter.repetition
     start = _stored_population(store, run_id)
     if start is not None:
-        report(Progress(config.name, repetition, start.generation, generations, "resumed"))
+        meter.report(Progress(config.name, repetition, start.generation, generations, "resumed"))
     else:
         # The initial population takes a whole generation's evaluations: show the run now.
-        report(Progress(config.name, repetition, 0, generations, "starting"))
-    store.set_run_status(run_id, "running")
-    meter = _Meter(config, repetition, report)
-    with _status_on_exit(store, run_id):
+        meter.report(Progress(config.name, repetition, 0, generations, "starting"))
+    store.set_run_status(run_id, "running", lease)
+    with _status_on_exit(store, run_id, lease):
         if start is None or start.generation < generations:
             evolve(
                 config.evolution,
                 LSystemVariation(config.genotype),
                 _evaluate_map(executor, config, meter),
                 seed,
-                on_generation=_committer(store, run_id, meter),
+                on_generation=_committer(store, run_id, meter, lease),
                 start=start,
                 new_id=lambda g, i: robot_id(config.name, repetition, g, i),
             )
-    final = meter.last or Progress(config.name, repetition, generations, generations, "")
-    report(dataclasses.replace(final, status="finished", eta_s=0.0))
+
+
+def _skip_finished(
+    store: Store, run: RunRecord, config: ExperimentConfig, report: ProgressCallback
+) -> None:
+    """Report a finished run as such, once its stored generations bear the status out."""
+    check_finished(store, run, config)
+    last = run.generations_done - 1
+    report(Progress(config.name, run.repetition, last, config.evolution.generations, "skipped"))
+
+
+def check_finished(store: Store, run: RunRecord, config: ExperimentConfig) -> None:
+    """Raise :class:`StoreError` unless a run marked finished holds every generation.
+
+    Generations 0..N must all be stored, agree with the run's record, and the last must
+    hold a full population that reads back: a damaged or truncated database is reported
+    instead of being called done.
+    """
+    where = f"{config.name} rep {run.repetition} in {store.label}"
+    expected = list(range(config.evolution.generations + 1))
+    stored = store.generation_indices(run.id)
+    if stored != expected or run.generations_done != len(expected):
+        raise StoreError(
+            f"{where} is marked finished but holds generations {_span(stored)} of "
+            f"{_span(expected)} (its record says {run.generations_done}): the database is "
+            "damaged; it is left as it is"
+        )
+    last = store.last_generation(run.id)
+    members = 0 if last is None else len(last[1])
+    if members != config.evolution.mu:
+        raise StoreError(
+            f"{where} is marked finished but its last generation has {members} of "
+            f"{config.evolution.mu} members: the database is damaged; it is left as it is"
+        )
+
+
+def _span(indices: Sequence[int]) -> str:
+    if not indices:
+        return "none"
+    if list(indices) == list(range(indices[0], indices[-1] + 1)):
+        return f"{indices[0]}..{indices[-1]}"
+    return ", ".join(str(i) for i in indices)
 
 
 @contextmanager
-def _status_on_exit(store: Store, run_id: int) -> Iterator[None]:
-    """Leave the run ``finished``, ``interrupted`` (Ctrl-C) or ``failed`` in the store."""
+def _status_on_exit(store: Store, run_id: int, lease: Lease) -> Iterator[None]:
+    """Leave the run ``finished``, ``interrupted`` (Ctrl-C, SIGTERM) or ``failed``.
+
+    A driver that lost its lease leaves the status to the driver that took the run over.
+    """
     try:
         yield
+    except LeaseLost:
+        raise
     except KeyboardInterrupt:
-        store.set_run_status(run_id, "interrupted")
+        store.set_run_status(run_id, "interrupted", lease)
         raise
     except BaseException:
-        store.set_run_status(run_id, "failed")
+        store.set_run_status(run_id, "failed", lease)
         raise
-    store.set_run_status(run_id, "finished")
+    store.set_run_status(run_id, "finished", lease)
 
 
 def _stored_population(store: Store, run_id: int) -> Population[Genotype, Measures] | None:
@@ -252,7 +328,7 @@ def _evaluate_map(
 
 
 def _committer(
-    store: Store, run_id: int, meter: _Meter
+    store: Store, run_id: int, meter: _Meter, lease: Lease
 ) -> Callable[[GenerationResult[Genotype, Measures]], None]:
     def commit(result: GenerationResult[Genotype, Measures]) -> None:
         store.save_generation(
@@ -264,6 +340,7 @@ def _committer(
             result.stats,
             wall_time=meter.generation_time(),
             evaluations=len(result.offspring),
+            held=lease,
         )
         meter.committed(result)
 

@@ -31,6 +31,7 @@ from revolt.config import DEFAULT_PROFILE, ExperimentConfig, load_config
 from revolt.errors import UsageError
 from revolt.executor import open_executor
 from revolt.experiment import run_experiments
+from revolt.outputs import Outputs
 from revolt.store import open_store
 
 __all__ = [
@@ -232,12 +233,16 @@ def load_golden(path: str | Path) -> Golden:
         raise UsageError(f"{path} is not a revolt golden file ({exc})") from None
 
 
-def save_golden(path: str | Path, golden: Golden) -> None:
-    """Write ``golden`` to ``path`` (its folder must exist)."""
+def save_golden(path: str | Path, golden: Golden, outputs: Outputs | None = None) -> None:
+    """Write ``golden`` to ``path`` (its folder must exist) through ``outputs``.
+
+    :class:`revolt.outputs.Outputs` replaces only a text file unless told otherwise, and
+    the file appears complete or not at all.
+    """
     path = Path(path)
     if not path.parent.is_dir():
         raise UsageError(f"cannot write {path}: no directory {path.parent}")
-    path.write_text(golden.to_json(), encoding="utf-8")
+    (outputs or Outputs()).write_text(path, golden.to_json(), "json")
 
 
 # --- helpers -------------------------------------------------------------------------------

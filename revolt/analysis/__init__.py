@@ -16,6 +16,7 @@ from revolt.analysis.data import (
 from revolt.analysis.figures import (
     FIGURE_FORMATS,
     FIGURES,
+    GENERATION_FIGURES,
     FigureOptions,
     FigureResult,
     hypervolume_frame,
@@ -27,11 +28,13 @@ from revolt.analysis.queries import load_analysis
 from revolt.analysis.render import TABLE_FORMATS, render_text, to_csv, to_json, to_markdown, to_rich
 from revolt.analysis.report import ReportResult, write_report
 from revolt.analysis.stats import WelchResult, quartile_summary, welch_test
-from revolt.analysis.tables import TABLES, Table, TableOptions, make_table
+from revolt.analysis.tables import GENERATION_TABLES, TABLES, Table, TableOptions, make_table
 
 __all__ = [
     "FIGURES",
     "FIGURE_FORMATS",
+    "GENERATION_FIGURES",
+    "GENERATION_TABLES",
     "TABLES",
     "TABLE_FORMATS",
     "AnalysisData",

@@ -27,6 +27,7 @@ from revolt.analysis.data import (
 from revolt.analysis.stats import quartile_summary
 from revolt.errors import UsageError
 from revolt.evolution import hypervolume_2d, non_dominated_ranks
+from revolt.outputs import Outputs
 
 FIGURE_FORMATS = ("png", "pdf", "svg")
 DEFAULT_THRESHOLD = 7.0  # cm/s, the paper's "acceptable speed"
@@ -369,6 +370,9 @@ FIGURES: Mapping[str, FigureFunction] = {
     "size-speed": size_speed_figure,
     "hypervolume": hypervolume_figure,
 }
+#: The figures drawn from one generation (the final one, or ``FigureOptions.generation``);
+#: the others plot every generation.
+GENERATION_FIGURES = ("pareto", "bodies", "size-speed")
 
 
 def make_figure(
@@ -380,16 +384,31 @@ def make_figure(
     return FIGURES[name](data, options or FigureOptions())
 
 
-def save_figure(result: FigureResult, path: Path, fmt: str = "png") -> tuple[Path, Path]:
-    """Write the figure to ``path`` in ``fmt`` and its data as CSV with the same stem."""
+def save_figure(
+    result: FigureResult, path: Path, fmt: str = "png", outputs: Outputs | None = None
+) -> tuple[Path, Path]:
+    """Write the figure to ``path`` in ``fmt`` and its data as CSV with the same stem.
+
+    Both files go through ``outputs`` (:class:`revolt.outputs.Outputs`: never over the
+    database, only over files of the same kind, complete or not at all).
+    """
     if fmt not in FIGURE_FORMATS:
         raise UsageError(f"unknown figure format {fmt} (choose from {', '.join(FIGURE_FORMATS)})")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    image = path.with_suffix(f".{fmt}")
-    table = path.with_suffix(".csv")
-    result.figure.savefig(image, format=fmt, dpi=150)
-    result.data.to_csv(table, index=False)
+    outputs = outputs or Outputs()
+    image, table = figure_files(path, fmt)
+    outputs.check(image, fmt)
+    outputs.check(table, "csv")
+    outputs.make_folder(path.parent)
+    outputs.write_with(
+        image, fmt, lambda temporary: result.figure.savefig(temporary, format=fmt, dpi=150)
+    )
+    outputs.write_with(table, "csv", lambda temporary: result.data.to_csv(temporary, index=False))
     return image, table
+
+
+def figure_files(path: Path, fmt: str) -> tuple[Path, Path]:
+    """The image and the CSV file :func:`save_figure` writes for ``path``."""
+    return path.with_suffix(f".{fmt}"), path.with_suffix(".csv")
 
 
 def describe(options: FigureOptions) -> dict[str, Any]:

@@ -7,10 +7,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from revolt.analysis.data import AnalysisData
-from revolt.analysis.figures import FIGURES, FigureOptions, make_figure, save_figure
+from revolt.analysis.figures import FIGURES, FigureOptions, figure_files, make_figure, save_figure
 from revolt.analysis.render import to_csv, to_markdown
 from revolt.analysis.tables import TABLES, Table, TableOptions, make_table
 from revolt.errors import UsageError
+from revolt.outputs import Outputs
 
 REPORT_NAME = "report.md"
 EMBEDDABLE = ("png", "svg")  # formats a Markdown viewer shows inline
@@ -33,23 +34,41 @@ def write_report(
     figure_options: FigureOptions | None = None,
     table_options: TableOptions | None = None,
     source: str = "",
+    outputs: Outputs | None = None,
 ) -> ReportResult:
     """Write every figure and table into ``out`` and a Markdown report that shows them.
 
     A figure or table that cannot be made from this data (e.g. a comparison when the
-    database holds one experiment) is skipped and the report says why.
+    database holds one experiment) is skipped and the report says why. Every file goes
+    through ``outputs`` (:class:`revolt.outputs.Outputs`), and all of them are checked
+    before the first is written, so a refused target leaves the folder as it was.
     """
-    out.mkdir(parents=True, exist_ok=True)
+    outputs = outputs or Outputs()
+    for path, kind in report_files(out, fmt):
+        outputs.check(path, kind)
+    outputs.make_folder(out)
     result = ReportResult(out / REPORT_NAME)
     sections = [_header(data, source)]
-    sections.append(_figures(data, out, fmt, figure_options or FigureOptions(), result))
-    sections.append(_tables(data, out, table_options or TableOptions(), result))
+    figures = _figures(data, out, fmt, figure_options or FigureOptions(), result, outputs)
+    sections.append(figures)
+    sections.append(_tables(data, out, table_options or TableOptions(), result, outputs))
     if result.skipped:
         lines = ["## Skipped", ""] + [f"- **{k}**: {v}" for k, v in result.skipped.items()]
         sections.append("\n".join(lines) + "\n")
     sections.append(_configs(data))
-    result.path.write_text("\n".join(sections), encoding="utf-8")
+    outputs.write_text(result.path, "\n".join(sections), "md")
     return result
+
+
+def report_files(out: Path, fmt: str) -> list[tuple[Path, str]]:
+    """Every file :func:`write_report` may write into ``out``, with its kind."""
+    files = [(out / REPORT_NAME, "md")]
+    for name in FIGURES:
+        image, table = figure_files(out / name, fmt)
+        files += [(image, fmt), (table, "csv")]
+    for name in TABLES:
+        files += [(out / f"{name}.csv", "csv"), (out / f"{name}.md", "md")]
+    return files
 
 
 def _header(data: AnalysisData, source: str) -> str:
@@ -71,7 +90,12 @@ def _header(data: AnalysisData, source: str) -> str:
 
 
 def _figures(
-    data: AnalysisData, out: Path, fmt: str, options: FigureOptions, result: ReportResult
+    data: AnalysisData,
+    out: Path,
+    fmt: str,
+    options: FigureOptions,
+    result: ReportResult,
+    outputs: Outputs,
 ) -> str:
     lines = ["## Figures", ""]
     for name in FIGURES:
@@ -80,7 +104,7 @@ def _figures(
         except UsageError as exc:
             result.skipped[f"figure {name}"] = str(exc)
             continue
-        image, table = save_figure(figure, out / name, fmt)
+        image, table = save_figure(figure, out / name, fmt, outputs)
         result.written += [image, table]
         lines += [f"### {name}", "", _caption(name), ""]
         if fmt in EMBEDDABLE:
@@ -96,7 +120,9 @@ def _caption(name: str) -> str:
     return doc.strip().splitlines()[0] if doc.strip() else name
 
 
-def _tables(data: AnalysisData, out: Path, options: TableOptions, result: ReportResult) -> str:
+def _tables(
+    data: AnalysisData, out: Path, options: TableOptions, result: ReportResult, outputs: Outputs
+) -> str:
     lines = ["## Tables", ""]
     for name in TABLES:
         try:
@@ -105,8 +131,8 @@ def _tables(data: AnalysisData, out: Path, options: TableOptions, result: Report
             result.skipped[f"table {name}"] = str(exc)
             continue
         csv_path, md_path = out / f"{name}.csv", out / f"{name}.md"
-        csv_path.write_text(to_csv(table), encoding="utf-8")
-        md_path.write_text(to_markdown(table), encoding="utf-8")
+        outputs.write_text(csv_path, to_csv(table), "csv")
+        outputs.write_text(md_path, to_markdown(table), "md")
         result.written += [csv_path, md_path]
         lines += [
             f"### {name}",

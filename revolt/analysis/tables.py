@@ -101,6 +101,9 @@ TABLES: Mapping[str, TableFunction] = {
     "joints": joints_table,
     "summary": summary_table,
 }
+#: The tables made from one generation (the final one, or ``TableOptions.generation``);
+#: ``summary`` has a row for every generation.
+GENERATION_TABLES = ("speed-threshold", "joints")
 
 
 def make_table(name: str, data: AnalysisData, options: TableOptions | None = None) -> Table:

@@ -12,6 +12,8 @@ from rich.console import Console
 from revolt.analysis import (
     FIGURE_FORMATS,
     FIGURES,
+    GENERATION_FIGURES,
+    GENERATION_TABLES,
     TABLE_FORMATS,
     TABLES,
     AnalysisData,
@@ -25,12 +27,14 @@ from revolt.analysis import (
     to_rich,
     write_report,
 )
-from revolt.cli.options import db_option
+from revolt.cli.options import db_option, force_option, open_db, outputs_for
 from revolt.errors import UsageError
-from revolt.store import open_store
+from revolt.outputs import Outputs
 
 DEFAULT_REPORT_DIR = "figures"
 _SUFFIX_FORMATS = {".csv": "csv", ".json": "json", ".md": "md", ".txt": "rich"}
+# The kind of file each table format is (what it may replace without --force).
+_TABLE_KINDS = {"csv": "csv", "json": "json", "md": "md", "rich": "txt"}
 
 
 @click.command()
@@ -54,8 +58,10 @@ _SUFFIX_FORMATS = {".csv": "csv", ".json": "json", ".md": "md", ".txt": "rich"}
 @click.option("--battery-experiment", "battery", metavar="NAME", help="Default: the NSGA-II one.")
 @click.option("--max-bodies", type=int, default=40, show_default=True, help="Per experiment.")
 @click.option("--copies", is_flag=True, help="bodies: draw every copy of a robot on the front.")
+@force_option
 def analyze(
     db: str,
+    db_timeout: int,
     figure: str | None,
     table: str | None,
     everything: bool,
@@ -68,28 +74,32 @@ def analyze(
     battery: str | None,
     max_bodies: int,
     copies: bool,
+    force: bool,
 ) -> None:
     """Make the paper's figures and tables from a results database.
 
     Each figure is written as an image with the data it plots beside it (CSV, same name);
     tables print as a Rich table or as CSV, JSON or Markdown. --all writes everything and
-    a one-page report.md into the --out directory.
+    a one-page report.md into the --out directory. Nothing is written over the database,
+    and an existing file of another kind is replaced only with --force.
 
     Example: revolt analyze --db results.db --figure speed --out figures/
     """
     if [figure is not None, table is not None, everything].count(True) != 1:
         raise UsageError("choose exactly one of --figure NAME, --table NAME or --all")
     _check_ranges(threshold, joints, generation, max_bodies)
+    _check_generation(figure, table, generation)
     figure_options = FigureOptions(threshold, generation, battery, max_bodies, copies)
     table_options = TableOptions(threshold, joints, generation)
-    with open_store(db, create=False) as store:
+    outputs = outputs_for(db, force)
+    with open_db(db, db_timeout) as store:
         data = load_analysis(store, tuple(experiments))
         if figure is not None:
-            _figure(data, figure, out, fmt, figure_options)
+            _figure(data, figure, out, fmt, figure_options, outputs)
         elif table is not None:
-            _table(data, table, out, fmt, table_options)
+            _table(data, table, out, fmt, table_options, outputs)
         else:
-            _report(data, out, fmt, figure_options, table_options, store.label)
+            _report(data, out, fmt, (figure_options, table_options), store.label, outputs)
 
 
 def _check_ranges(threshold: float, joints: int, generation: int | None, max_bodies: int) -> None:
@@ -103,6 +113,20 @@ def _check_ranges(threshold: float, joints: int, generation: int | None, max_bod
         raise UsageError(f"--max-bodies must be 1 or more (got {max_bodies})")
 
 
+def _check_generation(figure: str | None, table: str | None, generation: int | None) -> None:
+    """Refuse --generation where it would change nothing, rather than ignore it."""
+    if generation is None:
+        return
+    if figure is not None and figure in FIGURES and figure not in GENERATION_FIGURES:
+        uses = ", ".join(GENERATION_FIGURES)
+        raise UsageError(
+            f"--generation: figure {figure} plots every generation; it applies to {uses}"
+        )
+    if table is not None and table in TABLES and table not in GENERATION_TABLES:
+        uses = ", ".join(GENERATION_TABLES)
+        raise UsageError(f"--generation: table {table} has every generation; it applies to {uses}")
+
+
 def _figure_format(fmt: str | None, out: Path | None) -> str:
     suffix = out.suffix.lower().lstrip(".") if out is not None else ""
     chosen = fmt or (suffix if suffix in FIGURE_FORMATS else "png")
@@ -114,33 +138,46 @@ def _figure_format(fmt: str | None, out: Path | None) -> str:
 
 
 def _figure(
-    data: AnalysisData, name: str, out: Path | None, fmt: str | None, options: FigureOptions
+    data: AnalysisData,
+    name: str,
+    out: Path | None,
+    fmt: str | None,
+    options: FigureOptions,
+    outputs: Outputs,
 ) -> None:
     chosen = _figure_format(fmt, out)
-    result = make_figure(name, data, options)
     if out is None:
         target = Path(name)
     elif out.suffix.lower().lstrip(".") in FIGURE_FORMATS:
         target = out
     else:  # a directory, made if needed
+        outputs.check_folder(out)
         target = out / name
-    image, table = save_figure(result, target, chosen)
+    result = make_figure(name, data, options)
+    image, table = save_figure(result, target, chosen, outputs)
     for note in result.notes:
         click.echo(f"note: {note}")
     click.echo(f"wrote {image} and {table}")
 
 
 def _table(
-    data: AnalysisData, name: str, out: Path | None, fmt: str | None, options: TableOptions
+    data: AnalysisData,
+    name: str,
+    out: Path | None,
+    fmt: str | None,
+    options: TableOptions,
+    outputs: Outputs,
 ) -> None:
     inferred = _SUFFIX_FORMATS.get(out.suffix.lower()) if out is not None else None
     chosen = fmt or inferred or "rich"
     if chosen not in TABLE_FORMATS:
         raise UsageError(f"tables take --format {', '.join(TABLE_FORMATS)} (got {chosen})")
+    if out is not None:
+        outputs.check(out, _TABLE_KINDS[chosen])
     result = make_table(name, data, options)
     if out is not None:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(render_text(result, chosen), encoding="utf-8")
+        outputs.make_folder(out.parent)
+        outputs.write_text(out, render_text(result, chosen), _TABLE_KINDS[chosen])
         click.echo(f"wrote {out}")
     elif chosen == "rich":
         to_rich(result, Console())
@@ -152,10 +189,11 @@ def _report(
     data: AnalysisData,
     out: Path | None,
     fmt: str | None,
-    figure_options: FigureOptions,
-    table_options: TableOptions,
+    options: tuple[FigureOptions, TableOptions],
     source: str,
+    outputs: Outputs,
 ) -> None:
+    figure_options, table_options = options
     chosen = fmt or "png"
     if chosen not in FIGURE_FORMATS:
         raise UsageError(f"--all writes figures as {', '.join(FIGURE_FORMATS)} (got {chosen})")
@@ -167,6 +205,7 @@ def _report(
         figure_options=figure_options,
         table_options=table_options,
         source=source,
+        outputs=outputs,
     )
     for what, reason in result.skipped.items():
         click.echo(f"skipped {what}: {reason}")

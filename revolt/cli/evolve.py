@@ -9,12 +9,13 @@ from typing import Any
 import click
 from rich.console import Console
 
-from revolt.cli.options import config_options, db_option, workers_option
+from revolt.cli.options import config_options, db_option, open_db, workers_option
 from revolt.cli.progress import ProgressDisplay
 from revolt.config import load_config
+from revolt.errors import Terminated
 from revolt.executor import open_executor
 from revolt.experiment import run_experiments
-from revolt.store import open_store
+from revolt.store import DEFAULT_STALE_AFTER
 
 
 @click.command()
@@ -38,22 +39,35 @@ from revolt.store import open_store
 @click.option("--address", default=None, help="Ray cluster address (with --executor ray).")
 @click.option("--resume", is_flag=True, help="Continue experiments already in the database.")
 @click.option("--quiet", is_flag=True, help="Plain log lines instead of the live display.")
+@click.option(
+    "--stale-after",
+    type=click.FloatRange(min=0, min_open=True),
+    default=DEFAULT_STALE_AFTER,
+    show_default=True,
+    help="Seconds without a heartbeat after which another driver may take a run over.",
+)
 def evolve(
     config_path: Path,
     profile: str,
     experiments: tuple[str, ...],
     db: str,
+    db_timeout: int,
     workers: int | None,
     seed: int | None,
     executor_kind: str | None,
     address: str | None,
     resume: bool,
     quiet: bool,
+    stale_after: float,
 ) -> None:
     """Evolve robots for every selected experiment and repetition.
 
-    Each generation is committed in one transaction; after a crash or Ctrl-C, run the same
-    command with --resume to continue from the last committed generation.
+    Each generation is committed in one transaction; after a crash, Ctrl-C or SIGTERM, run
+    the same command with --resume to continue from the last committed generation.
+
+    One driver works on a run at a time: a second one is refused, naming the first. A run
+    whose driver was killed can be resumed at once on the same machine, and from anywhere
+    once its last heartbeat is older than --stale-after seconds.
 
     Example: revolt evolve --config experiments.toml --profile quick --workers 2
     """
@@ -67,7 +81,7 @@ def evolve(
     configs = load_config(config_path, profile, list(experiments) or None, overrides)
 
     console = Console(highlight=False)
-    with open_store(db) as store:
+    with open_db(db, db_timeout, create=True) as store:
         try:
             # The display starts first so that the workers the executor starts write
             # through it, and stops last, once they have exited.
@@ -75,13 +89,21 @@ def evolve(
                 ProgressDisplay(console, live=not quiet) as display,
                 open_executor(configs[0].executor) as executor,
             ):
-                run_experiments(configs, store, executor, resume=resume, on_progress=display)
-        except KeyboardInterrupt:
+                run_experiments(
+                    configs,
+                    store,
+                    executor,
+                    resume=resume,
+                    on_progress=display,
+                    stale_after=stale_after,
+                )
+        except KeyboardInterrupt as exc:
+            terminated = isinstance(exc, Terminated)
             click.echo(
-                "Interrupted: every committed generation is kept; "
-                "run the same command with --resume to continue.",
+                f"{'Terminated' if terminated else 'Interrupted'}: every committed generation "
+                "is kept; run the same command with --resume to continue.",
                 err=True,
             )
-            sys.exit(130)
+            sys.exit(Terminated.exit_code if terminated else 130)
         label = store.label
     click.echo(f"Done: {', '.join(c.name for c in configs)} stored in {label}")

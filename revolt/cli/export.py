@@ -7,9 +7,8 @@ from pathlib import Path
 
 import click
 
-from revolt.cli.options import db_option
+from revolt.cli.options import db_option, force_option, open_db, outputs_for
 from revolt.errors import UsageError
-from revolt.store import open_store
 
 __all__ = ["DEFAULT_OUT", "export"]
 
@@ -38,7 +37,15 @@ _SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
     multiple=True,
     help="Export only this experiment (repeatable; default: all).",
 )
-def export(db: str, fmt: str | None, out: str | None, experiments: tuple[str, ...]) -> None:
+@force_option
+def export(
+    db: str,
+    db_timeout: int,
+    fmt: str | None,
+    out: str | None,
+    experiments: tuple[str, ...],
+    force: bool,
+) -> None:
     """Export one tidy row per evaluated robot, as CSV or Parquet.
 
     Columns: experiment, formulation, repetition, generation born, robot id, parents,
@@ -47,30 +54,38 @@ def export(db: str, fmt: str | None, out: str | None, experiments: tuple[str, ..
 
     Rows are ordered by experiment, repetition, generation and birth order, so equal
     results give identical files. The file is written to --out (default
-    revolt-export.csv in the current directory) and its path printed.
+    revolt-export.csv in the current directory) and its path printed. It is never the
+    database itself, and an existing file that is not a CSV (or Parquet) file is replaced
+    only with --force.
 
     Example: revolt export --db results.db --format parquet --out robots.parquet
     """
-    fmt = fmt or _format_of(out)
+    fmt = _format_of(fmt, out)
     target = out or f"{DEFAULT_OUT}.{fmt}"
     if target == "-" and fmt != "csv":
         raise UsageError("--out -: only csv can be written to stdout")
-    with open_store(db, create=False) as store:
+    outputs = outputs_for(db, force)
+    if target != "-":
+        outputs.check(target, fmt)  # before the database is read, not after
+    with open_db(db, db_timeout) as store:
         frame = store.export_frame(list(experiments) or None)
     if target == "-":
         frame.to_csv(sys.stdout, index=False)
         click.echo(f"wrote {len(frame)} robots to stdout", err=True)
         return
-    try:
-        if fmt == "parquet":
-            frame.to_parquet(target, index=False)
-        else:
-            frame.to_csv(target, index=False)
-    except OSError as exc:
-        raise UsageError(f"cannot write {target}: {exc.strerror or exc}") from None
+    if fmt == "parquet":
+        outputs.write_with(target, fmt, lambda path: frame.to_parquet(path, index=False))
+    else:
+        outputs.write_with(target, fmt, lambda path: frame.to_csv(path, index=False))
     click.echo(f"wrote {len(frame)} robots ({len(frame.columns)} columns) to {target}")
 
 
-def _format_of(out: str | None) -> str:
-    """The format an --out path asks for by its suffix; csv when it says nothing."""
-    return "csv" if out is None else _SUFFIXES.get(Path(out).suffix.lower(), "csv")
+def _format_of(fmt: str | None, out: str | None) -> str:
+    """--format, else what the --out suffix says, else csv; a contradiction is refused."""
+    named = None if out in (None, "-") else _SUFFIXES.get(Path(str(out)).suffix.lower())
+    if fmt is not None and named is not None and fmt != named:
+        raise UsageError(
+            f"--out {out} names a {named} file but --format is {fmt}: "
+            "change the suffix or leave --format out"
+        )
+    return fmt or named or "csv"

@@ -8,13 +8,26 @@ from typing import Any, TypeVar
 
 import click
 
+from revolt.errors import WaitTimeout
+from revolt.outputs import Outputs
+from revolt.store import DEFAULT_CONNECT_TIMEOUT, Store, open_store, sqlite_file
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 DEFAULT_DB = "results.db"
 
 
 def db_option(func: F) -> F:
-    """``--db``: a SQLAlchemy URL or a path to a SQLite file (default ``results.db``)."""
+    """``--db`` (a SQLAlchemy URL or a SQLite file path) and ``--db-timeout`` (seconds)."""
+    func = click.option(
+        "--db-timeout",
+        "db_timeout",
+        type=click.IntRange(min=2),
+        default=round(DEFAULT_CONNECT_TIMEOUT),
+        show_default=True,
+        envvar="REVOLT_DB_TIMEOUT",
+        help="Seconds (2 or more) to wait for a database server to answer a connection.",
+    )(func)
     return click.option(
         "--db",
         "db",
@@ -23,6 +36,28 @@ def db_option(func: F) -> F:
         envvar="REVOLT_DB",
         help="SQLAlchemy URL or SQLite file path.",
     )(func)
+
+
+def open_db(db: str, db_timeout: float, create: bool = False) -> Store:
+    """:func:`revolt.store.open_store` with the errors phrased in the CLI's flags."""
+    try:
+        return open_store(db, create=create, timeout=db_timeout)
+    except WaitTimeout as exc:
+        raise exc.under("--db-timeout") from None
+
+
+def force_option(func: F) -> F:
+    """``--force``: replace an existing file even if it is not of the kind written."""
+    return click.option(
+        "--force",
+        is_flag=True,
+        help="Replace existing files of another kind (never the database in use).",
+    )(func)
+
+
+def outputs_for(db: str | None, force: bool) -> Outputs:
+    """The output policy of a command reading ``db``: never write over it or its companions."""
+    return Outputs.for_database(sqlite_file(db) if db is not None else None, force)
 
 
 def config_options(func: F) -> F:

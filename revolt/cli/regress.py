@@ -10,7 +10,7 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from revolt.cli.options import workers_option
+from revolt.cli.options import force_option, outputs_for, workers_option
 from revolt.config import DEFAULT_PROFILE
 from revolt.regress import (
     DEFAULT_TOLERANCE,
@@ -54,6 +54,7 @@ _HEADERS = ("experiment", "rep", "gen", "measure", "golden", "current", "rel. di
 )
 @click.option("--profile", default=DEFAULT_PROFILE, show_default=True, help="Config profile.")
 @workers_option
+@force_option
 def regress(
     config_path: Path,
     golden_path: Path,
@@ -61,6 +62,7 @@ def regress(
     tolerance: float,
     profile: str,
     workers: int | None,
+    force: bool,
 ) -> None:
     """Run a small fixed-seed evolution and compare it with a golden file.
 
@@ -74,12 +76,15 @@ def regress(
     Example: revolt regress --config tests/golden/regress.toml --golden new.json --update
     """
     check_tolerance(tolerance)
+    outputs = outputs_for(None, force)
+    if update:
+        outputs.check(golden_path, "json")  # before the run, not after it
     golden = None if update else load_golden(golden_path)
     if golden is not None:
         check_configs(golden, config_path, profile)
     current = run_summaries(config_path, profile, workers)
     if golden is None:
-        save_golden(golden_path, current)
+        save_golden(golden_path, current, outputs)
         click.echo(f"wrote {golden_path}: {len(current.summaries)} generations")
         return
     comparison = compare(golden, current, tolerance)

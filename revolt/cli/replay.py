@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+import re
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
@@ -12,10 +13,11 @@ from rich.console import Console
 from rich.table import Table
 
 from revolt.body import Robot, save_body_png, to_urdf
-from revolt.cli.options import db_option
+from revolt.cli.options import db_option, force_option, open_db, outputs_for
 from revolt.errors import RevoltError, UsageError
 from revolt.replay import (
     BEST_BY,
+    VIDEO_FORMATS,
     GuiViewer,
     ReplayRecorder,
     ReplayResult,
@@ -30,12 +32,28 @@ from revolt.replay import (
     same_value,
 )
 from revolt.replay import replay as replay_robot
-from revolt.store import RobotRecord, open_store
+from revolt.store import RobotRecord
 
 _PATH = click.Path(dir_okay=False, path_type=Path)
+# What a stored robot id looks like (robot_id(): NAME-rR-gG-iI).
+_ROBOT_ID = re.compile(r".*-r\d+-g\d+-i\d+$")
 
 
-@click.command()
+class _ReplayCommand(click.Command):
+    """Says how to pass a robot id that starts with '-' (Click reads it as an option)."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        try:
+            return super().parse_args(ctx, args)
+        except click.NoSuchOption as exc:
+            ids = [arg for arg in args if arg.startswith("-") and _ROBOT_ID.match(arg)]
+            if not ids:
+                raise
+            hint = f"a robot id that starts with '-' goes after '--': revolt replay -- {ids[0]}"
+            raise click.UsageError(f"{exc.format_message()}; {hint}", ctx=exc.ctx) from None
+
+
+@click.command(cls=_ReplayCommand)
 @click.argument("robot_id", required=False)
 @db_option
 @click.option("--best", is_flag=True, help="Replay the top robot of the last generation.")
@@ -55,9 +73,11 @@ _PATH = click.Path(dir_okay=False, path_type=Path)
 @click.option("--size", default="320x240", show_default=True, help="Video size, WIDTHxHEIGHT.")
 @click.option("--gui", is_flag=True, help="Watch the run in PyBullet's window (needs a display).")
 @click.option("--duration", type=float, help="Simulated seconds instead of the stored ones.")
+@force_option
 def replay(
     robot_id: str | None,
     db: str,
+    db_timeout: int,
     best: bool,
     experiment: str | None,
     by: str | None,
@@ -70,6 +90,7 @@ def replay(
     size: str,
     gui: bool,
     duration: float | None,
+    force: bool,
 ) -> None:
     """Re-simulate a stored robot and check that it reproduces its stored measures.
 
@@ -81,6 +102,10 @@ def replay(
     yaw (rad), one angle per joint (rad), power (mean W over the interval ending at that
     row) and charge (J left).
 
+    Files are never written over the database; each appears complete once the replay
+    is done, and an existing file of another kind is replaced only with --force. A robot
+    id that starts with '-' goes after '--'.
+
     \b
     Example: revolt replay battery-r0-g2-i1 --video run.mp4 --trajectory run.csv
     Example: revolt replay --best --experiment battery --by charge --json
@@ -89,28 +114,54 @@ def replay(
     if gui:
         require_display()
     frame_size = parse_size(size)
-    with open_store(db, create=False) as store:
+    outputs = outputs_for(db, force)
+    targets = _targets(urdf_path, png_path, trajectory_path, video_path)
+    for path, kind in targets.values():
+        outputs.check(path, kind)  # before anything is simulated
+    with open_db(db, db_timeout) as store:
         if best:
             robot_id = best_robot(store, experiment, by or "speed")
         assert robot_id is not None  # _check_choice made sure of it
         record = store.robot(robot_id)
     robot = rebuild(record)
-    trajectory, recorders = _recorders(record, trajectory_path, video_path, fps, frame_size)
-    files = _write_files(robot, record, urdf_path, png_path)
-    if gui:
-        recorders.append(GuiViewer(to_urdf(robot)))
-    result = replay_robot(record, duration, recorders)
-    if trajectory is not None and trajectory_path is not None:
-        trajectory.write_csv(trajectory_path)
-        files["trajectory"] = str(trajectory_path)
-    if video_path is not None:
-        files["video"] = str(video_path)
-    _report(result, files, as_json)
+    with ExitStack() as files_in_progress:
+        temporary = {
+            what: files_in_progress.enter_context(outputs.replacing(path, kind))
+            for what, (path, kind) in targets.items()
+        }
+        trajectory, recorders = _recorders(record, temporary, fps, frame_size)
+        _write_files(robot, record, temporary)
+        if gui:
+            recorders.append(GuiViewer(to_urdf(robot)))
+        result = replay_robot(record, duration, recorders)
+        if trajectory is not None:
+            trajectory.write_csv(temporary["trajectory"])
+    # Each file is in place now (renamed over its target as the block ended).
+    _report(result, {what: str(path) for what, (path, _) in targets.items()}, as_json)
     if result.matched is False:
         raise RevoltError(
             f"replay of {result.robot_id} differs from the stored measures in: "
             + ", ".join(result.differences)
         )
+
+
+def _targets(
+    urdf: Path | None, png: Path | None, trajectory: Path | None, video: Path | None
+) -> dict[str, tuple[Path, str]]:
+    """``{what: (path, kind)}`` for every file the options ask for, in report order."""
+    targets: dict[str, tuple[Path, str]] = {}
+    if urdf is not None:
+        targets["urdf"] = (urdf, "urdf")
+    if png is not None:
+        targets["png"] = (png, "png")
+    if trajectory is not None:
+        targets["trajectory"] = (trajectory, "csv")
+    if video is not None:
+        suffix = video.suffix.lower()
+        if suffix not in VIDEO_FORMATS:
+            raise UsageError(f"video {video} must end in {' or '.join(VIDEO_FORMATS)}")
+        targets["video"] = (video, suffix.lstrip("."))
+    return targets
 
 
 def _check_choice(robot_id: str | None, best: bool, experiment: str | None, by: str | None) -> None:
@@ -122,41 +173,28 @@ def _check_choice(robot_id: str | None, best: bool, experiment: str | None, by: 
         raise UsageError("--experiment and --by choose the robot for --best; add --best")
 
 
-def _write_files(
-    robot: Robot, record: RobotRecord, urdf_path: Path | None, png_path: Path | None
-) -> dict[str, str]:
-    files: dict[str, str] = {}
-    if urdf_path is not None:
-        _write(urdf_path, lambda path: path.write_text(to_urdf(robot, name=record.row.id)))
-        files["urdf"] = str(urdf_path)
-    if png_path is not None:
-        _write(png_path, lambda path: save_body_png(robot.body, path))
-        files["png"] = str(png_path)
-    return files
-
-
-def _write(path: Path, writer: Callable[[Path], Any]) -> None:
-    try:
-        writer(path)
-    except OSError as exc:
-        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
+def _write_files(robot: Robot, record: RobotRecord, temporary: dict[str, Path]) -> None:
+    if "urdf" in temporary:
+        temporary["urdf"].write_text(to_urdf(robot, name=record.row.id), encoding="utf-8")
+    if "png" in temporary:
+        save_body_png(robot.body, temporary["png"])
 
 
 def _recorders(
     record: RobotRecord,
-    trajectory_path: Path | None,
-    video_path: Path | None,
+    temporary: dict[str, Path],
     fps: float,
     size: tuple[int, int],
 ) -> tuple[TrajectoryRecorder | None, list[ReplayRecorder]]:
+    """The recorders the options ask for, writing to the temporary files."""
     settings, _ = replay_settings(record)
     recorders: list[ReplayRecorder] = []
     trajectory = None
-    if trajectory_path is not None:
+    if "trajectory" in temporary:
         trajectory = TrajectoryRecorder(settings.capacity)
         recorders.append(trajectory)
-    if video_path is not None:
-        recorders.append(VideoRecorder(video_path, settings.capacity, fps, size))
+    if "video" in temporary:
+        recorders.append(VideoRecorder(temporary["video"], settings.capacity, fps, size))
     return trajectory, recorders
 
 

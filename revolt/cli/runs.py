@@ -9,8 +9,8 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
-from revolt.cli.options import db_option
-from revolt.store import RunOverview, open_store
+from revolt.cli.options import db_option, open_db
+from revolt.store import RunOverview
 
 __all__ = ["render_table", "runs", "runs_lines"]
 
@@ -30,7 +30,7 @@ _HEADERS = (
 
 @click.command()
 @db_option
-def runs(db: str) -> None:
+def runs(db: str, db_timeout: int) -> None:
     """List the experiments and runs in a database, with status and progress.
 
     "generation" is the last committed generation out of the configured number (the
@@ -39,7 +39,7 @@ def runs(db: str) -> None:
 
     Example: revolt runs --db results.db
     """
-    with open_store(db, create=False) as store:
+    with open_db(db, db_timeout) as store:
         overview = store.runs_overview()
         label = store.label
     console = Console()

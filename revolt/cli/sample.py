@@ -13,6 +13,7 @@ from rich.console import Console
 from rich.table import Table
 
 from revolt.body import BodyLimits, Robot, descriptors, develop, save_body_png, to_urdf
+from revolt.cli.options import force_option, outputs_for
 from revolt.config import load_config
 from revolt.errors import UsageError
 from revolt.genotype import Genotype, GenotypeSettings, random_genotype, to_json
@@ -65,6 +66,7 @@ def describe(robot: Robot) -> dict[str, Any]:
 )
 @click.option("--profile", default="paper", show_default=True, help="Profile of --config.")
 @click.option("--experiment", default=None, help="Experiment of --config (default: the first).")
+@force_option
 def sample(
     seed: int,
     as_json: bool,
@@ -75,6 +77,7 @@ def sample(
     config_path: Path | None,
     profile: str,
     experiment: str | None,
+    force: bool,
 ) -> None:
     """Develop a random robot and print its descriptors.
 
@@ -86,6 +89,10 @@ def sample(
     """
     if duration is not None and not run_evaluation:
         raise UsageError("--duration only applies with --evaluate")
+    outputs = outputs_for(None, force)
+    for path, kind in ((urdf_path, "urdf"), (png_path, "png")):
+        if path is not None:
+            outputs.check(path, kind)
     settings, limits, simulation = _settings(config_path, profile, experiment)
     genotype = sample_genotype(seed, settings)
     robot = develop(genotype, limits, settings.iterations)
@@ -95,9 +102,10 @@ def sample(
             simulation = dataclasses.replace(simulation, duration=duration)
         report.update(_measures(robot, simulation, with_pose=as_json))
     if urdf_path is not None:
-        _write(urdf_path, lambda path: path.write_text(to_urdf(robot, name=f"sample{seed}")))
+        urdf = to_urdf(robot, name=f"sample{seed}")
+        outputs.write_with(urdf_path, "urdf", lambda path: path.write_text(urdf, encoding="utf-8"))
     if png_path is not None:
-        _write(png_path, lambda path: save_body_png(robot.body, path))
+        outputs.write_with(png_path, "png", lambda path: save_body_png(robot.body, path))
     if as_json:
         report["genotype"] = json.loads(to_json(genotype))
         click.echo(json.dumps(report, sort_keys=True))
@@ -122,13 +130,6 @@ def _measures(robot: Robot, settings: SimSettings, with_pose: bool) -> dict[str,
     if not with_pose:
         del measures["final_pose"]  # seven raw floats do not fit a table
     return measures
-
-
-def _write(path: Path, writer: Any) -> None:
-    try:
-        writer(path)
-    except OSError as exc:
-        raise click.FileError(str(path), hint=exc.strerror or str(exc)) from None
 
 
 def _print_table(seed: int, report: dict[str, Any]) -> None:

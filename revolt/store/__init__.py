@@ -4,6 +4,8 @@
 for the API the experiment driver and the analysis use.
 """
 
+from revolt.store.engine import DEFAULT_CONNECT_TIMEOUT, sqlite_file
+from revolt.store.lease import DEFAULT_STALE_AFTER, Lease, Owner
 from revolt.store.models import APPLICATION, SCHEMA_VERSION
 from revolt.store.records import (
     MEASURE_KEYS,
@@ -19,11 +21,15 @@ from revolt.store.store import DEFAULT_DATABASE, Store, open_store
 
 __all__ = [
     "APPLICATION",
+    "DEFAULT_CONNECT_TIMEOUT",
     "DEFAULT_DATABASE",
+    "DEFAULT_STALE_AFTER",
     "MEASURE_KEYS",
     "RUN_STATUSES",
     "SCHEMA_VERSION",
     "ExperimentRecord",
+    "Lease",
+    "Owner",
     "RobotRecord",
     "RobotRow",
     "RunOverview",
@@ -31,4 +37,5 @@ __all__ = [
     "Store",
     "open_store",
     "robot_id",
+    "sqlite_file",
 ]

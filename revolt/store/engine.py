@@ -4,27 +4,36 @@ A plain path is a SQLite file; anything with ``://`` is a SQLAlchemy URL. Before
 is written, the database is inspected (a SQLite file read-only): a file that is not SQLite,
 a SQLite database with someone else's tables, or a newer revolt schema is refused with a
 :class:`~revolt.errors.StoreError`, and the file is left as it was.
+
+Every wait is bounded: a SQLite writer waits at most :data:`BUSY_TIMEOUT_MS` for another
+process's transaction, a PostgreSQL connection at most ``timeout`` seconds for the server
+to answer, and a PostgreSQL statement at most :data:`BUSY_TIMEOUT_MS` for a lock.
 """
 
 from __future__ import annotations
 
+import math
+import os
 import sqlite3
 import time
+import urllib.parse
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from sqlalchemy import Engine, create_engine, event, insert, inspect, select
 from sqlalchemy.engine import URL, make_url
-from sqlalchemy.exc import ArgumentError, SQLAlchemyError
+from sqlalchemy.exc import ArgumentError, OperationalError, SQLAlchemyError
 
-from revolt.errors import StoreError, UsageError
+from revolt.errors import RevoltError, StoreError, UsageError, WaitTimeout
 from revolt.store.models import APPLICATION, SCHEMA_VERSION, Base, MetaModel
 
-__all__ = ["Engines", "connect"]
+__all__ = ["DEFAULT_CONNECT_TIMEOUT", "Engines", "connect", "database_error", "sqlite_file"]
 
 # Writers wait this long for another process's transaction (one generation) to commit.
 BUSY_TIMEOUT_MS = 60_000
+#: Seconds a connection waits for a database server to answer (``--db-timeout``).
+DEFAULT_CONNECT_TIMEOUT = 10.0
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
 
@@ -42,23 +51,35 @@ class Engines:
     label: str
 
 
-def connect(target: str | Path, create: bool) -> Engines:
-    """Open ``target`` (path or URL); create revolt's tables only if ``create`` is true."""
+def connect(target: str | Path, create: bool, timeout: float = DEFAULT_CONNECT_TIMEOUT) -> Engines:
+    """Open ``target`` (path or URL); create revolt's tables only if ``create`` is true.
+
+    ``timeout`` bounds, in seconds, the wait for a database server to accept a connection.
+    """
     url, label = _parse(target)
     if url.get_backend_name() == "sqlite":
-        path = url.database
-        if path and path != ":memory:":
-            _check_sqlite_file(Path(path), create, label)
-        engines = _sqlite_engines(url, label)
+        engines = _sqlite(url, label, create)
     else:
-        engine = _engine(url, label)
+        engine = _engine(url, label, connect_args=_server_arguments(url, timeout))
         engines = Engines(read=engine, write=engine, label=label)
-    state = _inspect(engines.read, label)
+    names, state = _inspect(engines.read, label, url, timeout)
     if state == "empty":
         if not create:
             raise UsageError(f"no revolt database at {label}")
         _initialise(engines.write, label)
+    elif create and not set(Base.metadata.tables) <= names:
+        # Tables added since the file was written (the run lease of 0.2) are created
+        # beside the old ones; nothing existing changes, so older revolts still read it.
+        _initialise(engines.write, label)
     return engines
+
+
+def sqlite_file(target: str | Path) -> Path | None:
+    """The SQLite file a path or URL names; ``None`` for a database server."""
+    url, _ = _parse(target)
+    if url.get_backend_name() != "sqlite" or not url.database:
+        return None
+    return Path(url.database)
 
 
 def _parse(target: str | Path) -> tuple[URL, str]:
@@ -67,18 +88,40 @@ def _parse(target: str | Path) -> tuple[URL, str]:
         return URL.create("sqlite", database=text), text
     try:
         url = make_url(text)
-    except ArgumentError as exc:
+    except (ArgumentError, ValueError) as exc:  # ValueError: a port that is not a number
         raise UsageError(f"not a database URL or path: {text!r} ({exc})") from None
     return url, url.render_as_string(hide_password=True)
 
 
-def _check_sqlite_file(path: Path, create: bool, label: str) -> None:
+def _sqlite(url: URL, label: str, create: bool) -> Engines:
+    path = url.database
+    if not path or path == ":memory:":
+        if not label:
+            raise UsageError("no database given (an empty path): give a SQLite file or a URL")
+        raise UsageError(
+            f"{label}: an in-memory database is lost when the command ends; "
+            "give a SQLite file or a URL"
+        )
+    frozen = _check_sqlite_file(Path(path), create, label)
+    if frozen:
+        return _frozen_engines(Path(path), label)
+    return _sqlite_engines(url, label)
+
+
+def _check_sqlite_file(path: Path, create: bool, label: str) -> bool:
+    """Check an existing file before SQLite touches it; True if it must be read frozen.
+
+    A file on a read-only file system can be read but not written: writing commands are
+    refused, reading ones open it as immutable (nobody can change it under them).
+    """
     if not path.exists():
         if not create:
             raise UsageError(f"no database at {label}")
         if not path.parent.exists():
             raise UsageError(f"cannot create {label}: no directory {path.parent}")
-        return
+        if _read_only_file_system(path.parent):
+            raise RevoltError(f"cannot create {label}: the file system is read-only")
+        return False
     if path.is_dir():
         raise UsageError(f"{label} is a directory, not a database file")
     with path.open("rb") as handle:
@@ -88,15 +131,44 @@ def _check_sqlite_file(path: Path, create: bool, label: str) -> None:
         # not turn it into a database.
         if not create:
             raise UsageError(f"no revolt database at {label} (empty file)")
-        return
+        return False
     if header != _SQLITE_MAGIC:
         raise StoreError(f"{label} is not a SQLite database (corrupt or another format)")
-    _inspect_sqlite_readonly(path, label)
+    frozen = _read_only_file_system(path)
+    if frozen and create:
+        raise RevoltError(
+            f"{label} is on a read-only file system: it can be read but not written "
+            "(the file is intact)"
+        )
+    if frozen and _unmerged_wal(path):
+        raise RevoltError(
+            f"{label} is on a read-only file system with an unmerged {path.name}-wal: copy "
+            "both files to a writable folder to read them (the files are intact)"
+        )
+    _inspect_sqlite_readonly(path, label, frozen)
+    return frozen
 
 
-def _inspect_sqlite_readonly(path: Path, label: str) -> None:
+def _read_only_file_system(path: Path) -> bool:
+    try:
+        return bool(os.statvfs(path).f_flag & os.ST_RDONLY)
+    except (OSError, AttributeError):  # no statvfs (Windows): SQLite will say
+        return False
+
+
+def _unmerged_wal(path: Path) -> bool:
+    wal = path.with_name(path.name + "-wal")
+    return wal.exists() and wal.stat().st_size > 0
+
+
+def _sqlite_uri(path: Path, frozen: bool) -> str:
+    mode = "immutable=1" if frozen else "mode=ro"
+    return f"file:{urllib.parse.quote(path.resolve().as_posix())}?{mode}"
+
+
+def _inspect_sqlite_readonly(path: Path, label: str, frozen: bool = False) -> None:
     """Look at an existing file without any chance of writing to it."""
-    uri = f"file:{path.resolve().as_posix()}?mode=ro"
+    uri = _sqlite_uri(path, frozen)
     try:
         connection = sqlite3.connect(uri, uri=True, timeout=BUSY_TIMEOUT_MS / 1000)
         try:
@@ -110,6 +182,11 @@ def _inspect_sqlite_readonly(path: Path, label: str) -> None:
         finally:
             connection.close()
     except sqlite3.DatabaseError as exc:
+        if "unable to open" in str(exc):
+            raise StoreError(
+                f"{label} cannot be opened ({exc}): SQLite needs to create its -shm file "
+                "in the same folder (the file is intact)"
+            ) from None
         raise StoreError(f"{label} is corrupt or unreadable ({exc})") from None
     _judge(names, meta, label)
 
@@ -130,7 +207,8 @@ def _judge(names: set[str], meta: dict[str, str], label: str) -> str:
     return "revolt"
 
 
-def _inspect(engine: Engine, label: str) -> str:
+def _inspect(engine: Engine, label: str, url: URL, timeout: float) -> tuple[set[str], str]:
+    """The tables of the database and whether it is ``empty`` or ``revolt``'s."""
     try:
         with engine.connect() as connection:
             names = set(inspect(connection).get_table_names())
@@ -139,8 +217,44 @@ def _inspect(engine: Engine, label: str) -> str:
                 rows = connection.execute(select(MetaModel.key, MetaModel.value))
                 meta = {str(key): str(value) for key, value in rows}
     except SQLAlchemyError as exc:
+        if _timed_out(exc):
+            where = f"{url.host or 'localhost'}:{url.port or _default_port(url)}"
+            waited = _connect_timeout(timeout)
+            raise WaitTimeout(
+                f"no answer from the database server {where}", waited, "timeout"
+            ) from None
         raise StoreError(f"{label} cannot be read ({_first_line(exc)})") from None
-    return _judge(names, meta, label)
+    return names, _judge(names, meta, label)
+
+
+def _timed_out(exc: SQLAlchemyError) -> bool:
+    original = getattr(exc, "orig", None)
+    return type(original).__name__ == "ConnectionTimeout" or "timeout expired" in str(original)
+
+
+def _connect_timeout(timeout: float) -> int:
+    # libpq (and psycopg after it) counts whole seconds and waits at least 2.
+    return max(2, math.ceil(timeout))
+
+
+def _default_port(url: URL) -> str:
+    return "5432" if url.get_backend_name() == "postgresql" else "default port"
+
+
+def _server_arguments(url: URL, timeout: float) -> dict[str, Any]:
+    """Driver arguments that bound every wait on a server (PostgreSQL's libpq and psycopg)."""
+    if url.get_backend_name() != "postgresql":
+        return {}
+    return {
+        "connect_timeout": _connect_timeout(timeout),
+        # A lock held by another driver is waited for as long as SQLite's busy timeout.
+        "options": f"-c lock_timeout={BUSY_TIMEOUT_MS}",
+        # A server that vanishes mid-session is noticed within about a minute.
+        "keepalives": 1,
+        "keepalives_idle": 30,
+        "keepalives_interval": 10,
+        "keepalives_count": 3,
+    }
 
 
 def _initialise(engine: Engine, label: str) -> None:
@@ -157,7 +271,7 @@ def _initialise(engine: Engine, label: str) -> None:
             if missing:
                 connection.execute(insert(MetaModel), missing)
     except SQLAlchemyError as exc:
-        raise StoreError(f"cannot create revolt's tables in {label} ({_first_line(exc)})") from None
+        raise database_error(exc, f"cannot create revolt's tables in {label}") from None
 
 
 def _engine(url: URL, label: str, **kwargs: Any) -> Engine:
@@ -165,6 +279,15 @@ def _engine(url: URL, label: str, **kwargs: Any) -> Engine:
         return create_engine(url, **kwargs)
     except (ArgumentError, ImportError) as exc:
         raise UsageError(f"cannot open {label} ({_first_line(exc)})") from None
+
+
+def _frozen_engines(path: Path, label: str) -> Engines:
+    """A read-only SQLite file: one engine that never locks, journals or writes."""
+    database = f"file:{urllib.parse.quote(path.resolve().as_posix())}"
+    url = URL.create("sqlite", database=database, query={"uri": "true", "immutable": "1"})
+    engine = _engine(url, label)
+    _configure_sqlite(engine, "BEGIN", wal=False)
+    return Engines(read=engine, write=engine, label=label)
 
 
 def _sqlite_engines(url: URL, label: str) -> Engines:
@@ -176,7 +299,7 @@ def _sqlite_engines(url: URL, label: str) -> Engines:
     return Engines(read=read, write=write, label=label)
 
 
-def _configure_sqlite(engine: Engine, begin: str) -> None:
+def _configure_sqlite(engine: Engine, begin: str, wal: bool = True) -> None:
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: Any, _record: Any) -> None:
         # Let SQLAlchemy's "begin" event issue BEGIN itself (the driver's own implicit
@@ -185,7 +308,8 @@ def _configure_sqlite(engine: Engine, begin: str) -> None:
         cursor = dbapi_connection.cursor()
         cursor.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
         cursor.execute("PRAGMA foreign_keys = ON")
-        _use_wal(cursor)
+        if wal:
+            _use_wal(cursor)
         cursor.close()
 
     @event.listens_for(engine, "begin")
@@ -209,6 +333,17 @@ def _use_wal(cursor: Any) -> None:
             if "locked" not in str(exc) or time.monotonic() > deadline:
                 raise
             time.sleep(0.01)
+
+
+def database_error(exc: SQLAlchemyError, message: str) -> RevoltError:
+    """The one-line error for a failed database operation.
+
+    An operational failure (disk full, I/O error, a lock held past the busy timeout, a lost
+    server) is a runtime error (exit 1); anything else means the database is not what
+    revolt expects (:class:`StoreError`, exit 2).
+    """
+    text = f"{message} ({_first_line(exc)})"
+    return RevoltError(text) if isinstance(exc, OperationalError) else StoreError(text)
 
 
 def _first_line(exc: BaseException) -> str:

@@ -31,6 +31,7 @@ __all__ = [
     "EvaluationModel",
     "ExperimentModel",
     "GenerationModel",
+    "LeaseModel",
     "MetaModel",
     "PopulationModel",
     "RobotModel",
@@ -40,6 +41,8 @@ __all__ = [
 # Written into the meta table so that a database can be recognised as revolt's.
 APPLICATION = "revolt"
 # Bumped when the schema changes incompatibly; a newer file is refused, not migrated.
+# Tables added beside the old ones (``lease``) leave it as it is: revolt 0.1.0 still reads
+# and writes such a file, and a 0.1.0 file gets the new tables when it is next written.
 SCHEMA_VERSION = 1
 
 
@@ -156,3 +159,25 @@ class PopulationModel(Base):
     generation: Mapped[int] = mapped_column(Integer, primary_key=True)
     position: Mapped[int] = mapped_column(Integer, primary_key=True)
     robot_id: Mapped[str] = mapped_column(ForeignKey("robot.id"), index=True)
+
+
+class LeaseModel(Base):
+    """Which driver works on a run: taken when it starts or resumes, refreshed while it works.
+
+    A run has at most one lease. ``heartbeat`` is refreshed every few seconds and at each
+    committed generation; after ``stale_after`` seconds without one, or once the owner's
+    process is gone (``pid`` in ``pid_space`` on ``host``), another driver may take it.
+    """
+
+    __tablename__ = "lease"
+
+    run_id: Mapped[int] = mapped_column(ForeignKey("run.id"), primary_key=True)
+    # Told apart from an earlier lease of the same process: only the holder knows it.
+    token: Mapped[str] = mapped_column(String(64))
+    host: Mapped[str] = mapped_column(String(255))
+    pid: Mapped[int] = mapped_column(Integer)
+    # The kernel boot and pid namespace the pid belongs to: where "is it alive" can be asked.
+    pid_space: Mapped[str] = mapped_column(String(128))
+    taken: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    heartbeat: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    stale_after: Mapped[float] = mapped_column(Float)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from datetime import UTC, datetime
 from pathlib import Path
 from types import TracebackType
@@ -25,8 +25,9 @@ from sqlalchemy.exc import IntegrityError, SQLAlchemyError
 from sqlalchemy.orm import Session
 
 from revolt.errors import RevoltError, StoreError, UsageError
-from revolt.store import frames
-from revolt.store.engine import Engines, connect
+from revolt.store import frames, lease
+from revolt.store.engine import DEFAULT_CONNECT_TIMEOUT, Engines, connect, database_error
+from revolt.store.lease import DEFAULT_STALE_AFTER, Heartbeat, Lease, Owner
 from revolt.store.models import (
     EvaluationModel,
     ExperimentModel,
@@ -52,15 +53,20 @@ _MAX_SEED = 2**63 - 1
 _FLOAT_MEASURES = ("speed", "remaining_charge", "energy", "balance", "lifetime")
 
 
-def open_store(url_or_path: str | Path = DEFAULT_DATABASE, create: bool = True) -> Store:
+def open_store(
+    url_or_path: str | Path = DEFAULT_DATABASE,
+    create: bool = True,
+    timeout: float = DEFAULT_CONNECT_TIMEOUT,
+) -> Store:
     """Open a revolt database: a SQLite file path or any SQLAlchemy URL.
 
     With ``create`` true a missing SQLite file (or an empty database) gets revolt's tables;
     with ``create`` false (the read commands) it is a :class:`UsageError` instead, and
     nothing is created. A database that is corrupt or not revolt's raises
-    :class:`StoreError` and is left untouched.
+    :class:`StoreError` and is left untouched. ``timeout`` bounds the seconds a database
+    server may take to answer a connection (:class:`~revolt.errors.WaitTimeout`).
     """
-    return Store(connect(url_or_path, create))
+    return Store(connect(url_or_path, create, timeout))
 
 
 class Store:
@@ -167,17 +173,61 @@ class Store:
             )
             return [_run_record(model) for model in models]
 
-    def set_run_status(self, run_id: int, status: str) -> None:
+    def set_run_status(self, run_id: int, status: str, held: Lease | None = None) -> None:
         """Mark a run ``running``, ``finished``, ``interrupted`` or ``failed``.
 
         Leaving ``running`` records the finish time; going back to it (a resume) clears it.
+        With ``held``, the change is made only while that lease is still held
+        (:class:`~revolt.errors.LeaseLost` otherwise).
         """
         if status not in RUN_STATUSES:
             raise UsageError(f"run status {status!r}; allowed: {', '.join(RUN_STATUSES)}")
         with self._writing() as session:
+            if held is not None:
+                lease.check(session, held)
             run = self._run(session, run_id)
             run.status = status
             run.finished = None if status == "running" else _now()
+
+    # --- leases ----------------------------------------------------------------------------
+
+    def take_lease(self, run_id: int, stale_after: float = DEFAULT_STALE_AFTER) -> Lease:
+        """Become the run's only driver, or raise :class:`~revolt.errors.RunBusy`.
+
+        A lease held by a live driver is refused; one whose owner is gone (no heartbeat for
+        ``stale_after`` seconds of its own, or its process on this machine has ended) is
+        taken over. See :mod:`revolt.store.lease`.
+        """
+        with self._writing() as session:
+            return lease.take(session, run_id, Owner.current(), stale_after)
+
+    def renew_lease(self, held: Lease) -> None:
+        """Refresh the heartbeat of ``held``; :class:`~revolt.errors.LeaseLost` if it is not."""
+        with self._writing() as session:
+            lease.check(session, held)
+
+    def release_lease(self, held: Lease) -> None:
+        """Give ``held`` back, so that another driver may take the run at once."""
+        with self._writing() as session:
+            lease.release(session, held)
+
+    @contextmanager
+    def holding(self, run_id: int, stale_after: float = DEFAULT_STALE_AFTER) -> Iterator[Lease]:
+        """Hold the run's lease for the block, with a background heartbeat; release after.
+
+        Taking it is the first thing that happens, so a refused driver
+        (:class:`~revolt.errors.RunBusy`) has changed nothing.
+        """
+        held = self.take_lease(run_id, stale_after)
+        heartbeat = Heartbeat(lambda: self.renew_lease(held), held.interval)
+        heartbeat.start()
+        try:
+            yield held
+        finally:
+            heartbeat.stop()
+            # A lease that cannot be given back (the server is gone) goes stale by itself.
+            with suppress(RevoltError):
+                self.release_lease(held)
 
     # --- generations -----------------------------------------------------------------------
 
@@ -191,14 +241,19 @@ class Store:
         stats: Mapping[str, Any],
         wall_time: float,
         evaluations: int,
+        held: Lease | None = None,
     ) -> None:
         """Commit one generation in ONE transaction: all of it is stored, or none of it.
 
         ``new_robots`` are the robots born in this generation, with their measures;
         ``population`` lists, in order, the ids of the generation's members (new ones or
         survivors stored earlier in the same run). Generations must come in order 0, 1, ...
+        With ``held``, the generation is stored only while that lease is still held, and
+        its heartbeat is refreshed in the same transaction.
         """
         with self._writing(f"generation {index} of run {run_id} clashes with stored data") as s:
+            if held is not None:
+                lease.check(s, held)
             run = self._run(s, run_id)
             last = s.scalar(
                 select(func.max(GenerationModel.index)).where(GenerationModel.run_id == run_id)
@@ -230,6 +285,16 @@ class Store:
                 ],
             )
             run.generations_done = index + 1
+
+    def generation_indices(self, run_id: int) -> list[int]:
+        """The indices of a run's stored generations, in order (0, 1, ... when intact)."""
+        with self._reading() as session:
+            query = (
+                select(GenerationModel.index)
+                .where(GenerationModel.run_id == run_id)
+                .order_by(GenerationModel.index)
+            )
+            return [int(index) for index in session.scalars(query)]
 
     def last_generation(self, run_id: int) -> tuple[int, list[RobotRow]] | None:
         """The last committed generation of a run: its index and its members, in order.
@@ -304,7 +369,7 @@ class Store:
             with Session(self._engines.read) as session:
                 yield session
         except SQLAlchemyError as exc:
-            raise StoreError(f"{self.label}: cannot read ({_first_line(exc)})") from None
+            raise database_error(exc, f"{self.label}: cannot read") from None
 
     @contextmanager
     def _writing(self, conflict: str = "") -> Iterator[Session]:
@@ -318,7 +383,7 @@ class Store:
             message = conflict or f"{self.label}: constraint violated"
             raise StoreError(f"{message} ({_first_line(exc)})") from None
         except SQLAlchemyError as exc:
-            raise StoreError(f"{self.label}: cannot write ({_first_line(exc)})") from None
+            raise database_error(exc, f"{self.label}: cannot write") from None
 
     def _run(self, session: Session, run_id: int) -> RunModel:
         run = session.get(RunModel, run_id)
