@@ -40,13 +40,18 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DEFAULT_PROFILE",
+    "MAX_NAME_LENGTH",
     "ExecutorSettings",
     "ExperimentConfig",
+    "check_name",
+    "experiment_key",
     "load_config",
     "settings_from_table",
 ]
 
 DEFAULT_PROFILE = "paper"
+#: Longest experiment name (and robot id) the database keeps.
+MAX_NAME_LENGTH = 200
 
 # Keys of an experiment table that are shortcuts for fields of its evolution settings.
 _EVOLUTION_SHORTCUTS = ("formulation", "weights", "energy_limit")
@@ -173,6 +178,8 @@ def load_config(
     profiles = _table(document.get("profiles", {}), "profiles")
     if not all_experiments:
         raise ConfigError("experiments", "at least one [experiments.NAME] table is needed")
+    for name in all_experiments:
+        check_name(name)
 
     selected = _select(all_experiments, experiments)
     # The whole file is checked, not only what this call selects: a typo in another
@@ -191,6 +198,33 @@ def load_config(
         layers = [protocol_layer, _experiment_layer(name, raw), profile_layers[profile]]
         configs[name] = _resolve(name, [*layers, override_layer])
     return [configs[name] for name in selected]
+
+
+def check_name(name: str) -> None:
+    """Refuse an experiment name that output, tables or a database could not keep whole.
+
+    Names are 1 to :data:`MAX_NAME_LENGTH` printable characters (no newline, tab or other
+    control character, which would break tab-separated output) without surrounding spaces.
+    """
+    fine = 1 <= len(name) <= MAX_NAME_LENGTH and name.isprintable() and name == name.strip()
+    if not fine:
+        raise ConfigError(
+            experiment_key(name),
+            f"an experiment name is 1-{MAX_NAME_LENGTH} printable characters, without "
+            f"control characters or spaces around it (got {len(name)} characters: "
+            f"{_shown(name)})",
+        )
+
+
+def experiment_key(name: str) -> str:
+    """The config key of experiment ``name`` as shown in one-line messages."""
+    plain = name.isprintable() and name == name.strip() and name != ""
+    return f"experiments.{name if plain and len(name) <= 60 else _shown(name)}"
+
+
+def _shown(name: str) -> str:
+    # repr shows control characters as escapes, so the message stays on one line.
+    return repr(name) if len(name) <= 60 else f"{name[:40]!r}..."
 
 
 def _read_toml(path: Path) -> dict[str, Any]:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from revolt import __version__
-from revolt.config import ExperimentConfig
+from revolt.config import MAX_NAME_LENGTH, ExperimentConfig, experiment_key
 from revolt.errors import ConfigError, LeaseLost, StoreError, UsageError
 from revolt.evolution import (
     GenerationResult,
@@ -75,6 +75,8 @@ def run_experiments(
     process on this machine has ended) is taken over.
     """
     report = on_progress or (lambda _p: None)
+    for config in configs:
+        _check_robot_ids(config)
     experiment_ids = [_prepare_experiment(store, config, resume) for config in configs]
     for config, experiment_id in zip(configs, experiment_ids, strict=True):
         seeds = repetition_seeds(config.seed, config.repetitions)
@@ -82,6 +84,19 @@ def run_experiments(
             _run_repetition(
                 store, executor, config, experiment_id, repetition, seed, report, stale_after
             )
+
+
+def _check_robot_ids(config: ExperimentConfig) -> None:
+    """Robot ids carry the name; the longest one a config makes must fit the database."""
+    evolution = config.evolution
+    last = max(evolution.mu, evolution.lam) - 1
+    longest = robot_id(config.name, config.repetitions - 1, evolution.generations, last)
+    if len(longest) > MAX_NAME_LENGTH:
+        raise ConfigError(
+            experiment_key(config.name),
+            f"the name is too long for its robot ids ({len(longest)} characters, as in "
+            f"'...{longest[-20:]}'; at most {MAX_NAME_LENGTH})",
+        )
 
 
 def _prepare_experiment(store: Store, config: ExperimentConfig, resume: bool) -> int:

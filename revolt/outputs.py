@@ -163,11 +163,12 @@ class Outputs:
 
     def _not_protected(self, path: Path) -> Path:
         real = Path(os.path.realpath(path))
-        if real in self.protected or _same_file(real, self.protected):
-            raise UsageError(
-                f"refusing to write {path}: it is the database in use "
-                "(or one of its -wal, -shm, -journal files)"
-            )
+        hit = real if real in self.protected else _same_file(real, self.protected)
+        if hit is not None:
+            what = "the database in use"
+            if self.protected and hit != self.protected[0]:
+                what = f"the {hit.name[len(self.protected[0].name) :]} file of {what}"
+            raise UsageError(f"refusing to write {path}: it is {what}")
         return real
 
 
@@ -209,20 +210,20 @@ def _check_kind(path: Path, real: Path, kind: str) -> None:
     )
 
 
-def _same_file(real: Path, protected: Iterable[Path]) -> bool:
-    """True if ``real`` is a hard link to (the same inode as) a protected file."""
+def _same_file(real: Path, protected: Iterable[Path]) -> Path | None:
+    """The protected file ``real`` is a hard link to (the same inode), if any."""
     try:
         target = real.stat()
     except OSError:
-        return False
+        return None
     for other in protected:
         try:
             found = other.stat()
         except OSError:
             continue
         if (found.st_dev, found.st_ino) == (target.st_dev, target.st_ino):
-            return True
-    return False
+            return other
+    return None
 
 
 def _looks_like_text(head: bytes) -> bool:

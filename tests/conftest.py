@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import shutil
+import subprocess
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -129,3 +131,36 @@ def fill_run() -> Callable[..., list[list[str]]]:
 def tiny_config() -> Callable[[str], dict[str, Any]]:
     """``tiny_config(name)``: an experiment's stored config under the ``tiny`` profile."""
     return _tiny_config
+
+
+@pytest.fixture
+def tmpfs(tmp_path: Path) -> Iterator[Callable[..., Path]]:
+    """``tmpfs(size="1m", read_only=False, files={})``: a real small or read-only mount.
+
+    A full disk and a read-only file system are the real thing here, not a mock: the
+    folder is a tmpfs of ``size``, filled with ``files`` (name -> path to copy) and then
+    remounted read-only if asked. Needs root (mount); skipped elsewhere.
+    """
+    mounted: list[Path] = []
+
+    def mount(
+        size: str = "1m", read_only: bool = False, files: dict[str, Path] | None = None
+    ) -> Path:
+        folder = tmp_path / f"mount{len(mounted)}"
+        folder.mkdir()
+        done = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)],
+            capture_output=True,
+        )
+        if done.returncode != 0:
+            pytest.skip("cannot mount a tmpfs here (needs root)")
+        mounted.append(folder)
+        for name, source in (files or {}).items():
+            shutil.copyfile(source, folder / name)
+        if read_only:
+            subprocess.run(["mount", "-o", "remount,ro", str(folder)], check=True)
+        return folder
+
+    yield mount
+    for folder in reversed(mounted):
+        subprocess.run(["umount", "-l", str(folder)], check=False)

@@ -43,14 +43,17 @@ class _ReplayCommand(click.Command):
     """Says how to pass a robot id that starts with '-' (Click reads it as an option)."""
 
     def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        given = list(args)  # the parser consumes the list it is given
         try:
             return super().parse_args(ctx, args)
         except click.NoSuchOption as exc:
-            ids = [arg for arg in args if arg.startswith("-") and _ROBOT_ID.match(arg)]
+            ids = [arg for arg in given if arg.startswith("-") and _ROBOT_ID.match(arg)]
             if not ids:
                 raise
             hint = f"a robot id that starts with '-' goes after '--': revolt replay -- {ids[0]}"
-            raise click.UsageError(f"{exc.format_message()}; {hint}", ctx=exc.ctx) from None
+            raise click.UsageError(
+                f"{exc.format_message().rstrip('.')}; {hint}", ctx=exc.ctx
+            ) from None
 
 
 @click.command(cls=_ReplayCommand)
