@@ -75,8 +75,7 @@ def run_experiments(
     process on this machine has ended) is taken over.
     """
     report = on_progress or (lambda _p: None)
-    for config in configs:
-        _check_robot_ids(config)
+    check_configs(configs)
     experiment_ids = [_prepare_experiment(store, config, resume) for config in configs]
     for config, experiment_id in zip(configs, experiment_ids, strict=True):
         seeds = repetition_seeds(config.seed, config.repetitions)
@@ -86,17 +85,22 @@ def run_experiments(
             )
 
 
-def _check_robot_ids(config: ExperimentConfig) -> None:
-    """Robot ids carry the name; the longest one a config makes must fit the database."""
-    evolution = config.evolution
-    last = max(evolution.mu, evolution.lam) - 1
-    longest = robot_id(config.name, config.repetitions - 1, evolution.generations, last)
-    if len(longest) > MAX_NAME_LENGTH:
-        raise ConfigError(
-            experiment_key(config.name),
-            f"the name is too long for its robot ids ({len(longest)} characters, as in "
-            f"'...{longest[-20:]}'; at most {MAX_NAME_LENGTH})",
-        )
+def check_configs(configs: Sequence[ExperimentConfig]) -> None:
+    """What the store needs of a config beyond the config's own checks (before opening it).
+
+    Robot ids carry the experiment's name: the longest one a config makes must fit the
+    database's id column, or the first write of that robot would fail mid-run.
+    """
+    for config in configs:
+        evolution = config.evolution
+        last = max(evolution.mu, evolution.lam) - 1
+        longest = robot_id(config.name, config.repetitions - 1, evolution.generations, last)
+        if len(longest) > MAX_NAME_LENGTH:
+            raise ConfigError(
+                experiment_key(config.name),
+                f"the name is too long for its robot ids ({len(longest)} characters, as in "
+                f"'...{longest[-20:]}'; at most {MAX_NAME_LENGTH})",
+            )
 
 
 def _prepare_experiment(store: Store, config: ExperimentConfig, resume: bool) -> int:

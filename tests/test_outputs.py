@@ -36,7 +36,7 @@ def test_the_database_is_refused_by_any_name(
     monkeypatch.chdir(tmp_path / "sub")
     names = ["../results.db", tmp_path / "link.db", tmp_path / "hard.db", database]
     for name in names:
-        with pytest.raises(UsageError, match="it is the database in use$"):
+        with pytest.raises(UsageError, match=r"it is the database in use$"):
             outputs.write_text(name, "a,b\n", "csv")
     for suffix in ("-wal", "-shm", "-journal"):
         with pytest.raises(UsageError, match=f"it is the {suffix} file of the database in use"):
@@ -141,7 +141,7 @@ def test_a_symlinked_target_is_written_through_and_the_link_kept(tmp_path: Path)
 def test_wrong_paths_exit_2_and_refusing_file_systems_exit_1(
     tmp_path: Path, tmpfs: Callable[..., Path]
 ) -> None:
-    with pytest.raises(UsageError, match="folder .*nowhere does not exist"):
+    with pytest.raises(UsageError, match=r"folder .*nowhere does not exist"):
         Outputs().write_text(tmp_path / "nowhere" / "x.csv", "a\n", "csv")
     (tmp_path / "folder.csv").mkdir()
     with pytest.raises(UsageError, match="it is a folder"):

@@ -14,7 +14,7 @@ from revolt.cli.progress import ProgressDisplay
 from revolt.config import load_config
 from revolt.errors import Terminated
 from revolt.executor import open_executor
-from revolt.experiment import run_experiments
+from revolt.experiment import check_configs, run_experiments
 from revolt.store import DEFAULT_STALE_AFTER
 
 
@@ -79,6 +79,7 @@ def evolve(
     if executor_overrides:
         overrides["executor"] = executor_overrides
     configs = load_config(config_path, profile, list(experiments) or None, overrides)
+    check_configs(configs)
 
     console = Console(highlight=False)
     with open_db(db, db_timeout, create=True) as store:

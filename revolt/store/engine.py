@@ -97,7 +97,7 @@ def _sqlite(url: URL, label: str, create: bool) -> Engines:
     path = url.database
     if not path or path == ":memory:":
         if not label:
-            raise UsageError("no database given (an empty path): give a SQLite file or a URL")
+            raise UsageError("no database given (an empty path); give a SQLite file or a URL")
         raise UsageError(
             f"{label}: an in-memory database is lost when the command ends; "
             "give a SQLite file or a URL"
