@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
+import uuid
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from sqlalchemy import create_engine, text
+from sqlalchemy.engine import make_url
 
 from revolt.body import BodyLimits, descriptors, develop
 from revolt.config import load_config
@@ -164,3 +168,26 @@ def tmpfs(tmp_path: Path) -> Iterator[Callable[..., Path]]:
     yield mount
     for folder in reversed(mounted):
         subprocess.run(["umount", "-l", str(folder)], check=False)
+
+
+@pytest.fixture
+def pg_database() -> Iterator[str]:
+    """The URL of a fresh, empty PostgreSQL database, dropped afterwards.
+
+    It is created beside ``REVOLT_TEST_PG_URL``'s (whose role may create databases; ``.ci/run``
+    starts such a server); without that variable the test is skipped.
+    """
+    admin_url = os.environ.get("REVOLT_TEST_PG_URL")
+    if not admin_url:
+        pytest.skip("REVOLT_TEST_PG_URL is not set: no PostgreSQL server to test against")
+    admin = make_url(admin_url)
+    name = f"revolt_test_{uuid.uuid4().hex[:12]}"
+    engine = create_engine(admin, isolation_level="AUTOCOMMIT")
+    try:
+        with engine.connect() as connection:
+            connection.execute(text(f'CREATE DATABASE "{name}"'))
+        yield admin.set(database=name).render_as_string(hide_password=False)
+        with engine.connect() as connection:
+            connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+    finally:
+        engine.dispose()
