@@ -43,9 +43,18 @@ from revolt.typecheck import (
     join,
 )
 
-__all__ = ["DEFAULT_PROFILE", "ExperimentConfig", "load_config"]
+__all__ = [
+    "DEFAULT_PROFILE",
+    "MAX_NAME_LENGTH",
+    "ExperimentConfig",
+    "check_name",
+    "experiment_key",
+    "load_config",
+]
 
 DEFAULT_PROFILE = "paper"
+#: Longest experiment name (and robot id) the database keeps.
+MAX_NAME_LENGTH = 200
 
 # Keys of an experiment table that are shortcuts for fields of its evolution settings.
 _EVOLUTION_SHORTCUTS = ("formulation", "weights", "energy_limit")
@@ -159,6 +168,8 @@ def load_config(
     profiles = as_table(document.get("profiles", {}), "profiles")
     if not all_experiments:
         raise ConfigError("experiments", "at least one [experiments.NAME] table is needed")
+    for name in all_experiments:
+        check_name(name)
 
     selected = _select(all_experiments, experiments)
     # The whole file is checked, not only what this call selects: a typo in another
@@ -168,15 +179,42 @@ def load_config(
         allowed = ", ".join(profile_layers)
         raise ConfigError("profile", f"unknown profile {profile!r}; allowed: {allowed}")
     override_layer = _Layer("overrides")
-    override_layer.addas_table(_expand_dotted(overrides or {}))
+    override_layer.add_table(_expand_dotted(overrides or {}))
     protocol_layer = _Layer("protocol")
-    protocol_layer.addas_table(protocol)
+    protocol_layer.add_table(protocol)
 
     configs = {}
     for name, raw in all_experiments.items():
         layers = [protocol_layer, _experiment_layer(name, raw), profile_layers[profile]]
         configs[name] = _resolve(name, [*layers, override_layer])
     return [configs[name] for name in selected]
+
+
+def check_name(name: str) -> None:
+    """Refuse an experiment name that output, tables or a database could not keep whole.
+
+    Names are 1 to :data:`MAX_NAME_LENGTH` printable characters (no newline, tab or other
+    control character, which would break tab-separated output) without surrounding spaces.
+    """
+    fine = 1 <= len(name) <= MAX_NAME_LENGTH and name.isprintable() and name == name.strip()
+    if not fine:
+        raise ConfigError(
+            experiment_key(name),
+            f"an experiment name is 1-{MAX_NAME_LENGTH} printable characters, without "
+            f"control characters or spaces around it (got {len(name)} characters: "
+            f"{_shown(name)})",
+        )
+
+
+def experiment_key(name: str) -> str:
+    """The config key of experiment ``name`` as shown in one-line messages."""
+    plain = name.isprintable() and name == name.strip() and name != ""
+    return f"experiments.{name if plain and len(name) <= 60 else _shown(name)}"
+
+
+def _shown(name: str) -> str:
+    # repr shows control characters as escapes, so the message stays on one line.
+    return repr(name) if len(name) <= 60 else f"{name[:40]!r}..."
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
@@ -212,7 +250,7 @@ def _profile_names(profiles: Mapping[str, Any]) -> list[str]:
 def _profile_layer(profiles: Mapping[str, Any], profile: str) -> _Layer:
     path = f"profiles.{profile}"
     layer = _Layer(path)
-    layer.addas_table(as_table(profiles.get(profile, {}), path))
+    layer.add_table(as_table(profiles.get(profile, {}), path))
     return layer
 
 
@@ -221,7 +259,7 @@ def _experiment_layer(name: str, raw: Any) -> _Layer:
     table = dict(as_table(raw, path))
     shortcuts = {key: table.pop(key) for key in _EVOLUTION_SHORTCUTS if key in table}
     layer = _Layer(path)
-    layer.addas_table(table, extra_keys=_EVOLUTION_SHORTCUTS)
+    layer.add_table(table, extra_keys=_EVOLUTION_SHORTCUTS)
     if shortcuts:
         # Shortcuts are written at the experiment level, so that is where errors point.
         layer.add_section("evolution", shortcuts, origin=path)
@@ -250,7 +288,7 @@ class _Layer:
         self.run: dict[str, tuple[Any, str]] = {}
         self.sections: dict[str, dict[str, tuple[Any, str]]] = {}
 
-    def addas_table(self, table: Mapping[str, Any], extra_keys: Sequence[str] = ()) -> None:
+    def add_table(self, table: Mapping[str, Any], extra_keys: Sequence[str] = ()) -> None:
         # extra_keys are handled by the caller; they are listed so a typo's message shows them.
         allowed = set(_SECTION_NAMES) | set(_RUN_KEYS) | set(extra_keys)
         check_keys(table, allowed, self.path)

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from revolt import __version__
-from revolt.config import ExperimentConfig
-from revolt.errors import ConfigError, UsageError
+from revolt.config import MAX_NAME_LENGTH, ExperimentConfig, experiment_key
+from revolt.errors import ConfigError, LeaseLost, StoreError, UsageError
 from revolt.evolution import (
     GenerationResult,
     Individual,
@@ -29,7 +29,7 @@ from revolt.evolution import (
 from revolt.executors import EvalTask, Executor, ExecutorSettings, Outcome, evaluate_tasks
 from revolt.executors import open_executor as _open_executor
 from revolt.genotype import Genotype, LSystemVariation, from_json, to_json
-from revolt.store import RobotRow, Store, robot_id
+from revolt.store import DEFAULT_STALE_AFTER, Lease, RobotRow, RunRecord, Store, robot_id
 from revolt.versions import platform_info
 
 Robot = Individual[Genotype, Outcome]
@@ -62,16 +62,23 @@ def run_experiments(
     resume: bool = False,
     on_progress: ProgressCallback | None = None,
     open_executor: ExecutorFactory = _open_executor,
+    stale_after: float = DEFAULT_STALE_AFTER,
 ) -> None:
     """Evolve every repetition of every experiment in ``configs`` into ``store``.
 
     Without ``resume`` an experiment already in the store is refused; with it, a stored
     experiment must have been created with the same science config, and each of its runs
-    continues after its last committed generation (finished runs are skipped). Each
-    experiment is evaluated on its own executor settings; consecutive experiments with the
-    same settings share one executor.
+    continues after its last committed generation (finished runs are skipped, once their
+    stored generations are checked). Each experiment is evaluated on its own executor
+    settings; consecutive experiments with the same settings share one executor.
+
+    Each run is worked on under its lease (:meth:`Store.holding`): a run another live
+    driver works on is refused with :class:`~revolt.errors.RunBusy` before anything about
+    it changes; one whose driver is gone (no heartbeat for ``stale_after`` seconds, or its
+    process on this machine has ended) is taken over.
     """
     report = on_progress or (lambda _p: None)
+    check_configs(configs)
     experiment_ids = [_prepare_experiment(store, config, resume) for config in configs]
     with ExitStack() as stack:
         current: tuple[ExecutorSettings, Executor] | None = None
@@ -81,11 +88,31 @@ def run_experiments(
                 current = (config.executor, stack.enter_context(open_executor(config.executor)))
             seeds = repetition_seeds(config.seed, config.repetitions)
             for repetition, seed in enumerate(seeds):
-                _run_repetition(store, current[1], config, experiment_id, repetition, seed, report)
+                _run_repetition(
+                    store, current[1], config, experiment_id, repetition, seed, report, stale_after
+                )
 
 
 class ExperimentExists(UsageError):
     """The experiment is stored already and the caller did not ask to resume it."""
+
+
+def check_configs(configs: Sequence[ExperimentConfig]) -> None:
+    """What the store needs of a config beyond the config's own checks (before opening it).
+
+    Robot ids carry the experiment's name: the longest one a config makes must fit the
+    database's id column, or the first write of that robot would fail mid-run.
+    """
+    for config in configs:
+        evolution = config.evolution
+        last = max(evolution.mu, evolution.lam) - 1
+        longest = robot_id(config.name, config.repetitions - 1, evolution.generations, last)
+        if len(longest) > MAX_NAME_LENGTH:
+            raise ConfigError(
+                experiment_key(config.name),
+                f"the name is too long for its robot ids ({len(longest)} characters, as in "
+                f"'...{longest[-20:]}'; at most {MAX_NAME_LENGTH})",
+            )
 
 
 def _prepare_experiment(store: Store, config: ExperimentConfig, resume: bool) -> int:
@@ -134,49 +161,116 @@ def _run_repetition(
     repetition: int,
     seed: int,
     report: ProgressCallback,
+    stale_after: float,
 ) -> None:
-    generations = config.evolution.generations
     run = store.find_run(experiment_id, repetition)
     if run is not None and run.status == "finished":
-        last = run.generations_done - 1
-        report(Progress(config.name, repetition, last, generations, "skipped"))
+        _skip_finished(store, run, config, report)
         return
     run_id = run.id if run is not None else store.create_run(experiment_id, repetition, seed)
+    # The lease comes first: a driver refused here has changed nothing about the run.
+    with store.holding(run_id, stale_after) as lease:
+        run = store.find_run(experiment_id, repetition)
+        if run is not None and run.status == "finished":  # finished before the lease came
+            _skip_finished(store, run, config, report)
+            return
+        meter = _Meter(config, repetition, report)
+        _evolve_run(store, executor, config, run_id, seed, meter, lease)
+    generations = config.evolution.generations
+    final = meter.last or Progress(config.name, repetition, generations, generations, "")
+    report(dataclasses.replace(final, status="finished", eta_s=0.0))
+
+
+def _evolve_run(
+    store: Store,
+    executor: Executor,
+    config: ExperimentConfig,
+    run_id: int,
+    seed: int,
+    meter: _Meter,
+    lease: Lease,
+) -> None:
+    """Evolve a run whose lease is held from its last committed generation to the end."""
+    generations, repetition = config.evolution.generations, meter.repetition
     start = _stored_population(store, run_id)
     if start is not None:
-        report(Progress(config.name, repetition, start.generation, generations, "resumed"))
+        meter.report(Progress(config.name, repetition, start.generation, generations, "resumed"))
     else:
         # The initial population takes a whole generation's evaluations: show the run now.
-        report(Progress(config.name, repetition, 0, generations, "starting"))
-    store.set_run_status(run_id, "running")
-    meter = _Meter(config, repetition, report)
-    with _status_on_exit(store, run_id):
+        meter.report(Progress(config.name, repetition, 0, generations, "starting"))
+    store.set_run_status(run_id, "running", lease)
+    with _status_on_exit(store, run_id, lease):
         if start is None or start.generation < generations:
             evolve(
                 config.evolution,
                 LSystemVariation(config.genotype),
                 _evaluate_map(executor, config, meter),
                 seed,
-                on_generation=_committer(store, run_id, meter),
+                on_generation=_committer(store, run_id, meter, lease),
                 start=start,
                 new_id=lambda g, i: robot_id(config.name, repetition, g, i),
             )
-    final = meter.last or Progress(config.name, repetition, generations, generations, "")
-    report(dataclasses.replace(final, status="finished", eta_s=0.0))
+
+
+def _skip_finished(
+    store: Store, run: RunRecord, config: ExperimentConfig, report: ProgressCallback
+) -> None:
+    """Report a finished run as such, once its stored generations bear the status out."""
+    check_finished(store, run, config)
+    last = run.generations_done - 1
+    report(Progress(config.name, run.repetition, last, config.evolution.generations, "skipped"))
+
+
+def check_finished(store: Store, run: RunRecord, config: ExperimentConfig) -> None:
+    """Raise :class:`StoreError` unless a run marked finished holds every generation.
+
+    Generations 0..N must all be stored, agree with the run's record, and the last must
+    hold a full population that reads back: a damaged or truncated database is reported
+    instead of being called done.
+    """
+    where = f"{config.name} rep {run.repetition} in {store.label}"
+    expected = list(range(config.evolution.generations + 1))
+    stored = store.generation_indices(run.id)
+    if stored != expected or run.generations_done != len(expected):
+        raise StoreError(
+            f"{where} is marked finished but holds generations {_span(stored)} of "
+            f"{_span(expected)} (its record says {run.generations_done}): the database is "
+            "damaged; it is left as it is"
+        )
+    last = store.last_generation(run.id)
+    members = 0 if last is None else len(last[1])
+    if members != config.evolution.mu:
+        raise StoreError(
+            f"{where} is marked finished but its last generation has {members} of "
+            f"{config.evolution.mu} members: the database is damaged; it is left as it is"
+        )
+
+
+def _span(indices: Sequence[int]) -> str:
+    if not indices:
+        return "none"
+    if list(indices) == list(range(indices[0], indices[-1] + 1)):
+        return f"{indices[0]}..{indices[-1]}"
+    return ", ".join(str(i) for i in indices)
 
 
 @contextmanager
-def _status_on_exit(store: Store, run_id: int) -> Iterator[None]:
-    """Leave the run ``finished``, ``interrupted`` (Ctrl-C) or ``failed`` in the store."""
+def _status_on_exit(store: Store, run_id: int, lease: Lease) -> Iterator[None]:
+    """Leave the run ``finished``, ``interrupted`` (Ctrl-C, SIGTERM) or ``failed``.
+
+    A driver that lost its lease leaves the status to the driver that took the run over.
+    """
     try:
         yield
+    except LeaseLost:
+        raise
     except KeyboardInterrupt:
-        store.set_run_status(run_id, "interrupted")
+        store.set_run_status(run_id, "interrupted", lease)
         raise
     except BaseException:
-        store.set_run_status(run_id, "failed")
+        store.set_run_status(run_id, "failed", lease)
         raise
-    store.set_run_status(run_id, "finished")
+    store.set_run_status(run_id, "finished", lease)
 
 
 def _stored_population(store: Store, run_id: int) -> Population[Genotype, Outcome] | None:
@@ -262,7 +356,7 @@ def _evaluate_map(
 
 
 def _committer(
-    store: Store, run_id: int, meter: _Meter
+    store: Store, run_id: int, meter: _Meter, lease: Lease
 ) -> Callable[[GenerationResult[Genotype, Outcome]], None]:
     def commit(result: GenerationResult[Genotype, Outcome]) -> None:
         store.save_generation(
@@ -274,6 +368,7 @@ def _committer(
             result.stats,
             wall_time=meter.generation_time(),
             evaluations=len(result.offspring),
+            held=lease,
         )
         meter.committed(result)
 

@@ -28,6 +28,7 @@ from revolt.config import DEFAULT_PROFILE, ExperimentConfig, load_config
 from revolt.errors import ConfigError, UsageError
 from revolt.experiment import run_experiments
 from revolt.measures import quartiles, valid_mask
+from revolt.outputs import Outputs
 from revolt.store import open_store
 from revolt.versions import platform_differences, platform_info
 
@@ -212,12 +213,16 @@ def load_golden(path: str | Path) -> Golden:
         raise UsageError(f"{path} is not a revolt golden file ({exc})") from None
 
 
-def save_golden(path: str | Path, golden: Golden) -> None:
-    """Write ``golden`` to ``path`` (its folder must exist)."""
+def save_golden(path: str | Path, golden: Golden, outputs: Outputs | None = None) -> None:
+    """Write ``golden`` to ``path`` (its folder must exist) through ``outputs``.
+
+    :class:`revolt.outputs.Outputs` replaces only a text file unless told otherwise, and
+    the file appears complete or not at all.
+    """
     path = Path(path)
     if not path.parent.is_dir():
         raise UsageError(f"cannot write {path}: no directory {path.parent}")
-    path.write_text(golden.to_json(), encoding="utf-8")
+    (outputs or Outputs()).write_text(path, golden.to_json(), "json")
 
 
 # --- helpers -------------------------------------------------------------------------------

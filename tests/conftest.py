@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+import os
+import shutil
+import subprocess
+import uuid
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
 import pytest
+from sqlalchemy import create_engine, text
+from sqlalchemy.engine import make_url
 
 from revolt.body import BodySettings, descriptors, develop
 from revolt.config import ExperimentConfig, load_config
@@ -131,3 +137,59 @@ def fill_run() -> Callable[..., list[list[str]]]:
 def tiny_config() -> Callable[..., ExperimentConfig]:
     """``tiny_config(name, stored_as=None)``: an experiment's config under ``tiny``."""
     return _tiny_config
+
+
+@pytest.fixture
+def tmpfs(tmp_path: Path) -> Iterator[Callable[..., Path]]:
+    """``tmpfs(size="1m", read_only=False, files={})``: a real small or read-only mount.
+
+    A full disk and a read-only file system are the real thing here, not a mock: the
+    folder is a tmpfs of ``size``, filled with ``files`` (name -> path to copy) and then
+    remounted read-only if asked. Needs root (mount); skipped elsewhere.
+    """
+    mounted: list[Path] = []
+
+    def mount(
+        size: str = "1m", read_only: bool = False, files: dict[str, Path] | None = None
+    ) -> Path:
+        folder = tmp_path / f"mount{len(mounted)}"
+        folder.mkdir()
+        done = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)],
+            capture_output=True,
+        )
+        if done.returncode != 0:
+            pytest.skip("cannot mount a tmpfs here (needs root)")
+        mounted.append(folder)
+        for name, source in (files or {}).items():
+            shutil.copyfile(source, folder / name)
+        if read_only:
+            subprocess.run(["mount", "-o", "remount,ro", str(folder)], check=True)
+        return folder
+
+    yield mount
+    for folder in reversed(mounted):
+        subprocess.run(["umount", "-l", str(folder)], check=False)
+
+
+@pytest.fixture
+def pg_database() -> Iterator[str]:
+    """The URL of a fresh, empty PostgreSQL database, dropped afterwards.
+
+    It is created beside ``REVOLT_TEST_PG_URL``'s (whose role may create databases; ``.ci/run``
+    starts such a server); without that variable the test is skipped.
+    """
+    admin_url = os.environ.get("REVOLT_TEST_PG_URL")
+    if not admin_url:
+        pytest.skip("REVOLT_TEST_PG_URL is not set: no PostgreSQL server to test against")
+    admin = make_url(admin_url)
+    name = f"revolt_test_{uuid.uuid4().hex[:12]}"
+    engine = create_engine(admin, isolation_level="AUTOCOMMIT")
+    try:
+        with engine.connect() as connection:
+            connection.execute(text(f'CREATE DATABASE "{name}"'))
+        yield admin.set(database=name).render_as_string(hide_password=False)
+        with engine.connect() as connection:
+            connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+    finally:
+        engine.dispose()

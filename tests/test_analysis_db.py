@@ -168,7 +168,9 @@ def test_bodies_are_rebuilt_from_stored_genotypes(database: Path) -> None:
         assert body.joints <= limits[robot.experiment].max_joints
     # The check above only means something if the limits change some drawn body.
     battery = result.data[result.data["experiment"] == "battery"]["robot_id"]
-    assert any(develop(from_json(stored[rid]), BodySettings(), 3).body.joints > 2 for rid in battery)
+    assert any(
+        develop(from_json(stored[rid]), BodySettings(), 3).body.joints > 2 for rid in battery
+    )
 
 
 def test_asking_for_a_missing_experiment_names_it(database: Path) -> None:

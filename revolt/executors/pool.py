@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing as mp
+import os
 import signal
+import threading
 import time
 from collections.abc import Sequence
 from multiprocessing.connection import Connection, wait
@@ -43,18 +45,43 @@ def _worker_main(conn: Connection, evaluate_fn: EvaluateFn) -> None:
     """A worker's loop: receive ``(index, job)``, send back ``(index, answer)``.
 
     It first opens its engines and says it is ready, so that neither start-up nor the
-    clients' creation counts against the first evaluation's timeout.
+    clients' creation counts against the first evaluation's timeout. A parent that is
+    gone ends the worker quietly: at once if it dies, or at the next message.
     """
-    # Ctrl-C reaches the whole process group; the parent alone decides what stops.
+    # Ctrl-C and SIGTERM may reach the whole process group; the parent alone decides what
+    # stops (it kills its workers itself).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    _exit_with_parent()
     warm_up()
-    conn.send(READY)
-    while True:
-        message = conn.recv()
-        if message is None:
-            return
-        index, job = message
-        conn.send((index, run_safely(evaluate_fn, job)))
+    try:
+        conn.send(READY)
+        while True:
+            message = conn.recv()
+            if message is None:
+                return
+            index, job = message
+            conn.send((index, run_safely(evaluate_fn, job)))
+    except (EOFError, OSError):  # BrokenPipeError, ConnectionResetError: the parent is gone
+        return
+
+
+def _exit_with_parent() -> None:
+    """End this worker as soon as its parent process ends, even in mid-evaluation.
+
+    A driver killed with SIGKILL cannot stop its workers; each one watches its parent
+    from a thread, which runs between physics steps.
+    """
+    parent = mp.parent_process()
+    if parent is None:
+        return
+
+    def watch() -> None:
+        wait([parent.sentinel])
+        remove_scratch(os.getpid())  # os._exit skips the atexit clean-up
+        os._exit(0)
+
+    threading.Thread(target=watch, name="revolt-parent-watch", daemon=True).start()
 
 
 class _Worker:

@@ -4,6 +4,8 @@
 for the API the experiment driver and the analysis use.
 """
 
+from revolt.store.engine import DEFAULT_CONNECT_TIMEOUT, sqlite_file
+from revolt.store.lease import DEFAULT_STALE_AFTER, Lease, Owner
 from revolt.store.models import APPLICATION, SCHEMA_VERSION
 from revolt.store.records import (
     RUN_STATUSES,
@@ -19,10 +21,14 @@ from revolt.store.store import BEST_BY, DEFAULT_DATABASE, Store, open_store
 __all__ = [
     "APPLICATION",
     "BEST_BY",
+    "DEFAULT_CONNECT_TIMEOUT",
     "DEFAULT_DATABASE",
+    "DEFAULT_STALE_AFTER",
     "RUN_STATUSES",
     "SCHEMA_VERSION",
     "ExperimentRecord",
+    "Lease",
+    "Owner",
     "RobotRecord",
     "RobotRow",
     "RunOverview",
@@ -30,4 +36,5 @@ __all__ = [
     "Store",
     "open_store",
     "robot_id",
+    "sqlite_file",
 ]
