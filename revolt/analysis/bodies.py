@@ -69,13 +69,16 @@ def draw_front(
             copies = int(robot.get("copies", 1))
             label = f"{float(robot['speed']):.2f} cm/s" + (f" (x{copies})" if copies > 1 else "")
             ax.set_title(label, fontsize=8)
-    _same_scale([ax for block in blocks for ax in block.axes if ax.patches])
+    same_scale([ax for block in blocks for ax in block.axes if ax.patches])
     return fig
 
 
-def _same_scale(axes: list[Any]) -> None:
-    # One grid cell should look the same size in every drawing, so that a small robot
-    # reads as small: give every axes the span of the largest body, centred on its own.
+def same_scale(axes: list[Any]) -> None:
+    """Give every axes the span of the largest drawing, each centred on its own body.
+
+    One grid cell then looks the same size in every drawing, so a small robot reads as
+    small.
+    """
     if not axes:
         return
     width = max(abs(b - a) for a, b in (ax.get_xlim() for ax in axes))

@@ -27,6 +27,7 @@ POPULATION_COLUMNS = (
     "joints",
 )
 GENERATION_COLUMNS = ("experiment", "formulation", "repetition", "generation", "hypervolume")
+ROBOT_COLUMNS = ("experiment", "repetition", "born", "robot_id", "parents")
 
 GenotypeLookup = Callable[[Sequence[str]], Mapping[str, str]]
 
@@ -42,13 +43,16 @@ class AnalysisData:
     ``population`` has one row per population member of each stored generation,
     ``generations`` one row per stored generation (with ``hypervolume``), ``configs`` the
     resolved config dict of each experiment, and ``genotypes`` fetches genotype JSON for
-    a few robot ids (the Pareto front) without loading every genotype.
+    a few robot ids (the Pareto front) without loading every genotype. ``robots`` has one
+    row per evaluated robot (the store's export frame: parents and every descriptor); it
+    may be left empty, and only the views that need it (lineage, morphology) say so.
     """
 
     population: pd.DataFrame
     generations: pd.DataFrame
     configs: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     genotypes: GenotypeLookup = _no_genotypes
+    robots: pd.DataFrame = field(default_factory=pd.DataFrame)
 
     def __post_init__(self) -> None:
         missing = [c for c in POPULATION_COLUMNS if c not in self.population.columns]
@@ -57,6 +61,9 @@ class AnalysisData:
         missing = [c for c in GENERATION_COLUMNS if c not in self.generations.columns]
         if missing:
             raise UsageError(f"generation frame lacks columns: {', '.join(missing)}")
+        missing = [c for c in ROBOT_COLUMNS if c not in self.robots.columns]
+        if len(self.robots.columns) and missing:
+            raise UsageError(f"robot frame lacks columns: {', '.join(missing)}")
 
     @property
     def experiments(self) -> list[str]:
@@ -108,6 +115,25 @@ def final_generation(data: AnalysisData, generation: int | None = None) -> pd.Da
     return pd.concat(parts, ignore_index=True)
 
 
+def best_final_robot(data: AnalysisData, experiment: str) -> str:
+    """The fastest valid robot of the experiment's final generation (all repetitions).
+
+    Ties go to the higher remaining charge, then to the smaller id, as in
+    ``revolt replay --best``.
+    """
+    final = final_generation(data)
+    rows = final[final["experiment"] == experiment]
+    if "valid" in rows.columns:
+        rows = rows[rows["valid"].astype(bool)]
+    rows = rows.dropna(subset=["speed", "remaining_charge"])
+    if rows.empty:
+        raise UsageError(f"experiment {experiment} has no valid robot in its final generation")
+    ranked = rows.sort_values(
+        ["speed", "remaining_charge", "robot_id"], ascending=[False, False, True]
+    )
+    return str(ranked["robot_id"].iloc[0])
+
+
 def battery_experiment(data: AnalysisData, name: str | None = None) -> str | None:
     """The experiment that optimises remaining charge: ``name``, or the NSGA-II one.
 
@@ -139,4 +165,27 @@ def select_experiments(data: AnalysisData, names: Sequence[str]) -> AnalysisData
         generations=data.generations[data.generations["experiment"].isin(keep)],
         configs={k: v for k, v in data.configs.items() if k in keep},
         genotypes=data.genotypes,
+        robots=data.robots[data.robots["experiment"].isin(keep)]
+        if has_robots(data)
+        else data.robots,
     )
+
+
+def has_robots(data: AnalysisData) -> bool:
+    """Whether the per-robot frame (parents, descriptors) was loaded."""
+    return len(data.robots.columns) > 0
+
+
+def require_robots(data: AnalysisData, what: str) -> pd.DataFrame:
+    """The per-robot frame, or a UsageError saying that ``what`` needs it."""
+    if not has_robots(data):
+        raise UsageError(f"{what} needs every robot's parents and descriptors (a database)")
+    return data.robots
+
+
+def experiment_config(data: AnalysisData, name: str) -> Mapping[str, Any]:
+    """The stored config of experiment ``name`` (empty when none was stored).
+
+    Views read configs only through here, so a change of their form stays in one place.
+    """
+    return data.configs.get(name, {})

@@ -24,7 +24,10 @@ from revolt.analysis.data import (
     final_generation,
     require_experiments,
 )
+from revolt.analysis.lineage import lineage_view
+from revolt.analysis.morphology import DEFAULT_MORPHOSPACE, morphology_view, morphospace_view
 from revolt.analysis.stats import quartile_summary
+from revolt.analysis.style import colours as _colours
 from revolt.errors import UsageError
 from revolt.evolution import hypervolume_2d, non_dominated_ranks
 
@@ -44,6 +47,8 @@ class FigureOptions:
     battery: str | None = None
     max_bodies: int = DEFAULT_MAX_BODIES
     copies: bool = False  # bodies: draw every copy of a robot, not one per distinct genotype
+    robot: str | None = None  # lineage: this robot instead of each experiment's best
+    morphospace: tuple[str, str] = DEFAULT_MORPHOSPACE  # descriptors on x and y
 
 
 @dataclass(frozen=True)
@@ -54,12 +59,6 @@ class FigureResult:
     figure: Figure
     data: pd.DataFrame
     notes: tuple[str, ...] = ()
-
-
-def _colours(names: list[str]) -> dict[str, str]:
-    # A fixed order of names gives each experiment the same colour in every figure.
-    palette = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink"]
-    return {name: palette[i % len(palette)] for i, name in enumerate(names)}
 
 
 def _quartile_plot(
@@ -358,6 +357,29 @@ def _distinct_bodies(
     return keyed.drop(columns="robot").reset_index(drop=True)
 
 
+def lineage_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
+    """The best final robot's ancestry, generation by generation back to the initial population.
+
+    One block per experiment (or only ``options.robot``'s); the line of descent, through
+    the parent each child shares most rules with, is framed in red. The CSV lists every
+    ancestor, drawn or not.
+    """
+    figure, frame, notes = lineage_view(data, options.robot)
+    return FigureResult("lineage", figure, frame, notes)
+
+
+def morphology_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
+    """Per-generation median and quartiles of every stored body descriptor."""
+    figure, frame = morphology_view(data)
+    return FigureResult("morphology", figure, frame)
+
+
+def morphospace_figure(data: AnalysisData, options: FigureOptions) -> FigureResult:
+    """Two body descriptors of the initial and final robots of each experiment."""
+    figure, frame = morphospace_view(data, options.morphospace, options.generation)
+    return FigureResult("morphospace", figure, frame)
+
+
 FigureFunction = Callable[[AnalysisData, FigureOptions], FigureResult]
 
 FIGURES: Mapping[str, FigureFunction] = {
@@ -368,6 +390,9 @@ FIGURES: Mapping[str, FigureFunction] = {
     "bodies": bodies_figure,
     "size-speed": size_speed_figure,
     "hypervolume": hypervolume_figure,
+    "lineage": lineage_figure,
+    "morphology": morphology_figure,
+    "morphospace": morphospace_figure,
 }
 
 
@@ -399,4 +424,6 @@ def describe(options: FigureOptions) -> dict[str, Any]:
         "generation": options.generation,
         "battery": options.battery,
         "max_bodies": options.max_bodies,
+        "robot": options.robot,
+        "morphospace": list(options.morphospace),
     }

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 from revolt.analysis.data import AnalysisData, GenotypeLookup
+from revolt.analysis.videos import RecordLookup
 from revolt.errors import UsageError
 from revolt.store import Store
 
@@ -31,7 +32,15 @@ def load_analysis(store: Store, experiments: Sequence[str] = ()) -> AnalysisData
     if names and empty:
         raise UsageError(f"experiment {', '.join(empty)} has no stored generation in {store.label}")
     chosen = {k: v for k, v in configs.items() if names is None or k in names}
-    return AnalysisData(population, generations, chosen, genotypes=_genotype_lookup(store))
+    robots = store.export_frame(names)
+    return AnalysisData(
+        population, generations, chosen, genotypes=_genotype_lookup(store), robots=robots
+    )
+
+
+def record_lookup(store: Store) -> RecordLookup:
+    """Stored robots by id (genotype, measures and config), for replaying them."""
+    return store.robot
 
 
 def _genotype_lookup(store: Store) -> GenotypeLookup:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import json
 import math
+from html import escape
 from typing import Any, Literal
 
 import pandas as pd
@@ -97,6 +98,26 @@ def to_markdown(table: Table) -> str:
     if table.welch is not None:
         lines += ["", _welch_line(table.welch)]
     lines += ["", *(f"Note: {note}" for note in table.notes)] if table.notes else []
+    return "\n".join(lines) + "\n"
+
+
+def to_html(table: Table) -> str:
+    """``table`` as an HTML fragment: a captioned ``<table>``, then its test and notes."""
+    frame, merged = _compact(table.frame)
+    head = "".join(f"<th>{escape(str(c))}</th>" for c in frame.columns)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{escape(cell)}</td>" for cell in row) + "</tr>"
+        for row in _rows(frame)
+    )
+    lines = [
+        f"<table><caption>{escape(table.title)}</caption>",
+        f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>",
+    ]
+    after = [*_legend(merged)]
+    if table.welch is not None:
+        after.append(_welch_line(table.welch))
+    after += [f"Note: {note}" for note in table.notes]
+    lines += [f'<p class="note">{escape(line)}</p>' for line in after]
     return "\n".join(lines) + "\n"
 
 

@@ -1,28 +1,72 @@
-"""The one-page report: every figure and table written to a directory, with the config."""
+"""The one-page report: every figure, table and video written to a directory, with the config.
+
+The report is made in two steps: the figures, tables and videos are written into the
+directory and listed in a :class:`ReportResult`; then one page shows them, as Markdown
+(``report.md``, beside the files it links) or as HTML (``report.html``, every image and
+video embedded, see :mod:`revolt.analysis.html`).
+"""
 
 from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-from revolt.analysis.data import AnalysisData
-from revolt.analysis.figures import FIGURES, FigureOptions, make_figure, save_figure
+from revolt.analysis.data import AnalysisData, experiment_config
+from revolt.analysis.figures import (
+    FIGURE_FORMATS,
+    FIGURES,
+    FigureOptions,
+    make_figure,
+    save_figure,
+)
 from revolt.analysis.render import to_csv, to_markdown
 from revolt.analysis.tables import TABLES, Table, TableOptions, make_table
+from revolt.analysis.videos import RecordLookup, Video, VideoSettings, render_videos, video_subjects
 from revolt.errors import UsageError
 
 REPORT_NAME = "report.md"
+HTML_NAME = "report.html"
+#: ``html`` writes its figures as PNG, the others name the figures' format.
+REPORT_FORMATS = (*FIGURE_FORMATS, "html")
 EMBEDDABLE = ("png", "svg")  # formats a Markdown viewer shows inline
+
+
+@dataclass(frozen=True)
+class FigureEntry:
+    """A written figure: its image, the CSV of what it plots, and notes."""
+
+    name: str
+    caption: str
+    image: Path
+    table: Path
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class TableEntry:
+    """A written table (as shown on the page) and its full CSV."""
+
+    name: str
+    table: Table
+    csv: Path
 
 
 @dataclass
 class ReportResult:
-    """What the report wrote and what it left out (name -> reason)."""
+    """What the report wrote and what it left out (name -> reason).
+
+    ``video_time`` is the wall time (s) spent rendering videos, None when none were asked.
+    """
 
     path: Path
     written: list[Path] = field(default_factory=list)
     skipped: dict[str, str] = field(default_factory=dict)
+    figures: list[FigureEntry] = field(default_factory=list)
+    tables: list[TableEntry] = field(default_factory=list)
+    videos: list[Video] = field(default_factory=list)
+    video_time: float | None = None
 
 
 def write_report(
@@ -33,47 +77,39 @@ def write_report(
     figure_options: FigureOptions | None = None,
     table_options: TableOptions | None = None,
     source: str = "",
+    records: RecordLookup | None = None,
+    video_settings: VideoSettings | None = None,
 ) -> ReportResult:
-    """Write every figure and table into ``out`` and a Markdown report that shows them.
+    """Write every figure and table into ``out``, and a report page that shows them.
 
-    A figure or table that cannot be made from this data (e.g. a comparison when the
-    database holds one experiment) is skipped and the report says why.
+    ``fmt`` is a figure format (the page is ``report.md``) or ``html`` (``report.html``
+    with PNG figures). With ``records`` (stored robots by id) each experiment's fastest
+    and most economical moving robot are replayed into short videos. A figure or table
+    that cannot be made from this data (e.g. a comparison when the database holds one
+    experiment) is skipped and the report says why.
     """
+    if fmt not in REPORT_FORMATS:
+        raise UsageError(f"--all writes {', '.join(REPORT_FORMATS)} (got {fmt})")
     out.mkdir(parents=True, exist_ok=True)
-    result = ReportResult(out / REPORT_NAME)
-    sections = [_header(data, source)]
-    sections.append(_figures(data, out, fmt, figure_options or FigureOptions(), result))
-    sections.append(_tables(data, out, table_options or TableOptions(), result))
-    if result.skipped:
-        lines = ["## Skipped", ""] + [f"- **{k}**: {v}" for k, v in result.skipped.items()]
-        sections.append("\n".join(lines) + "\n")
-    sections.append(_configs(data))
-    result.path.write_text("\n".join(sections), encoding="utf-8")
+    html = fmt == "html"
+    result = ReportResult(out / (HTML_NAME if html else REPORT_NAME))
+    _write_figures(data, out, "png" if html else fmt, figure_options or FigureOptions(), result)
+    _write_tables(data, out, table_options or TableOptions(), result)
+    if records is not None:
+        _write_videos(data, out, records, video_settings, result)
+    if html:
+        from revolt.analysis.html import render_html  # it builds on this module's entries
+
+        text = render_html(data, result, source)
+    else:
+        text = _markdown(data, result, source, fmt)
+    result.path.write_text(text, encoding="utf-8")
     return result
 
 
-def _header(data: AnalysisData, source: str) -> str:
-    pop = data.population
-    lines = ["# revolt analysis", ""]
-    if source:
-        lines += [f"Database: `{source}`", ""]
-    lines += ["| experiment | formulation | seed | repetitions | generations | final robots |"]
-    lines += ["|---|---|---|---|---|---|"]
-    for name in data.experiments:
-        rows = pop[pop["experiment"] == name]
-        seed = data.configs.get(name, {}).get("seed", "?")
-        final = int((rows["generation"] == rows["generation"].max()).sum())
-        lines.append(
-            f"| {name} | {rows['formulation'].iloc[0]} | {seed} | {rows['repetition'].nunique()} "
-            f"| {rows['generation'].nunique()} | {final} |"
-        )
-    return "\n".join(lines) + "\n"
-
-
-def _figures(
+def _write_figures(
     data: AnalysisData, out: Path, fmt: str, options: FigureOptions, result: ReportResult
-) -> str:
-    lines = ["## Figures", ""]
+) -> None:
     for name in FIGURES:
         try:
             figure = make_figure(name, data, options)
@@ -82,22 +118,18 @@ def _figures(
             continue
         image, table = save_figure(figure, out / name, fmt)
         result.written += [image, table]
-        lines += [f"### {name}", "", _caption(name), ""]
-        if fmt in EMBEDDABLE:
-            lines += [f"![{name}]({image.name})", ""]
-        lines += [f"Image: [{image.name}]({image.name}); data: [{table.name}]({table.name})", ""]
-        lines += [f"Note: {note}" for note in figure.notes]
-    return "\n".join(lines) + "\n"
+        result.figures.append(FigureEntry(name, caption(name), image, table, figure.notes))
 
 
-def _caption(name: str) -> str:
-    # The first line of each figure function's docstring says what it shows.
+def caption(name: str) -> str:
+    """The first line of the figure function's docstring: what the figure shows."""
     doc = FIGURES[name].__doc__ or ""
     return doc.strip().splitlines()[0] if doc.strip() else name
 
 
-def _tables(data: AnalysisData, out: Path, options: TableOptions, result: ReportResult) -> str:
-    lines = ["## Tables", ""]
+def _write_tables(
+    data: AnalysisData, out: Path, options: TableOptions, result: ReportResult
+) -> None:
     for name in TABLES:
         try:
             table = make_table(name, data, options)
@@ -108,14 +140,24 @@ def _tables(data: AnalysisData, out: Path, options: TableOptions, result: Report
         csv_path.write_text(to_csv(table), encoding="utf-8")
         md_path.write_text(to_markdown(table), encoding="utf-8")
         result.written += [csv_path, md_path]
-        lines += [
-            f"### {name}",
-            "",
-            to_markdown(_short(table)),
-            f"Data: [{csv_path.name}]({csv_path.name})",
-            "",
-        ]
-    return "\n".join(lines) + "\n"
+        result.tables.append(TableEntry(name, _short(table), csv_path))
+
+
+def _write_videos(
+    data: AnalysisData,
+    out: Path,
+    records: RecordLookup,
+    settings: VideoSettings | None,
+    result: ReportResult,
+) -> None:
+    try:
+        subjects, skipped = video_subjects(data)
+    except UsageError as exc:
+        result.skipped["videos"] = str(exc)
+        return
+    result.skipped.update(skipped)
+    result.videos, result.video_time = render_videos(subjects, records, out, settings)
+    result.written += [path for video in result.videos for path in (video.gif, video.mp4)]
 
 
 def _short(table: Table) -> Table:
@@ -128,13 +170,101 @@ def _short(table: Table) -> Table:
     return Table(table.name, title, frame[frame["generation"] == last], table.welch, table.notes)
 
 
-def _configs(data: AnalysisData) -> str:
+def overview(data: AnalysisData) -> list[dict[str, Any]]:
+    """One row per experiment: formulation, seed, repetitions, generations, final robots."""
+    pop = data.population
+    rows = []
+    for name in data.experiments:
+        mine = pop[pop["experiment"] == name]
+        rows.append(
+            {
+                "experiment": name,
+                "formulation": str(mine["formulation"].iloc[0]),
+                "seed": experiment_config(data, name).get("seed", "?"),
+                "repetitions": int(mine["repetition"].nunique()),
+                "generations": int(mine["generation"].nunique()),
+                "final robots": int((mine["generation"] == mine["generation"].max()).sum()),
+            }
+        )
+    return rows
+
+
+def config_text(data: AnalysisData, name: str) -> str | None:
+    """The experiment's stored config as indented JSON, or None when none was stored."""
+    config = experiment_config(data, name)
+    return json.dumps(config, indent=2, sort_keys=True) if config else None
+
+
+def video_line(video: Video) -> str:
+    """What a video shows, in one line: id, measures, simulated time."""
+    return (
+        f"Robot {video.robot_id}: {video.speed:.2f} cm/s, {video.remaining_charge:.2f} J "
+        f"remaining, {video.joints} joints; the first {video.seconds:g} s of its evaluation."
+    )
+
+
+# --- Markdown ------------------------------------------------------------------------------
+
+
+def _markdown(data: AnalysisData, result: ReportResult, source: str, fmt: str) -> str:
+    sections = [_md_header(data, source), _md_videos(result), _md_figures(result, fmt)]
+    sections.append(_md_tables(result))
+    if result.skipped:
+        lines = ["## Skipped", ""] + [f"- **{k}**: {v}" for k, v in result.skipped.items()]
+        sections.append("\n".join(lines) + "\n")
+    sections.append(_md_configs(data))
+    return "\n".join(section for section in sections if section)
+
+
+def _md_header(data: AnalysisData, source: str) -> str:
+    lines = ["# revolt analysis", ""]
+    if source:
+        lines += [f"Database: `{source}`", ""]
+    rows = overview(data)
+    names = list(rows[0]) if rows else []
+    lines += ["| " + " | ".join(names) + " |", "|" + "---|" * len(names)]
+    lines += ["| " + " | ".join(str(v) for v in row.values()) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _md_videos(result: ReportResult) -> str:
+    if not result.videos:
+        return ""
+    lines = ["## Robots in motion", ""]
+    for video in result.videos:
+        gif = video.gif.relative_to(result.path.parent).as_posix()
+        mp4 = video.mp4.relative_to(result.path.parent).as_posix()
+        lines += [f"### {video.title}", "", video_line(video), ""]
+        lines += [f"![{video.robot_id}]({gif})", "", f"Video: [{Path(mp4).name}]({mp4})", ""]
+    return "\n".join(lines) + "\n"
+
+
+def _md_figures(result: ReportResult, fmt: str) -> str:
+    lines = ["## Figures", ""]
+    for entry in result.figures:
+        image, table = entry.image.name, entry.table.name
+        lines += [f"### {entry.name}", "", entry.caption, ""]
+        if fmt in EMBEDDABLE:
+            lines += [f"![{entry.name}]({image})", ""]
+        lines += [f"Image: [{image}]({image}); data: [{table}]({table})", ""]
+        lines += [f"Note: {note}" for note in entry.notes]
+    return "\n".join(lines) + "\n"
+
+
+def _md_tables(result: ReportResult) -> str:
+    lines = ["## Tables", ""]
+    for entry in result.tables:
+        name = entry.csv.name
+        lines += [f"### {entry.name}", "", to_markdown(entry.table), f"Data: [{name}]({name})", ""]
+    return "\n".join(lines) + "\n"
+
+
+def _md_configs(data: AnalysisData) -> str:
     lines = ["## Configuration", ""]
     for name in data.experiments:
-        config = data.configs.get(name)
-        if config is None:
+        text = config_text(data, name)
+        if text is None:
             lines += [f"- {name}: no stored config", ""]
-            continue
-        text = json.dumps(config, indent=2, sort_keys=True)
-        lines += [f"### {name}", "", "```json", text, "```", ""]
+        else:
+            lines += [f"### {name}", "", "```json", text, "```", ""]
     return "\n".join(lines) + "\n"

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 from revolt.analysis.data import AnalysisData, final_generation, require_experiments, require_pair
+from revolt.analysis.lineage import lineage_table_frame
 from revolt.analysis.stats import WelchResult, quartile_summary, welch_test
 from revolt.errors import UsageError
 
@@ -22,6 +23,7 @@ class TableOptions:
     threshold: float = 7.0
     joints: int = DEFAULT_JOINTS
     generation: int | None = None
+    robot: str | None = None  # lineage: this robot instead of each experiment's best
 
 
 @dataclass(frozen=True)
@@ -94,12 +96,20 @@ def summary_table(data: AnalysisData, options: TableOptions) -> Table:
     return Table("summary", "Per-generation median and quartiles", frame)
 
 
+def lineage_table(data: AnalysisData, options: TableOptions) -> Table:
+    """The births along the best final robot's line of descent: operator and body change."""
+    frame, notes = lineage_table_frame(data, options.robot)
+    title = "Line of descent: how each ancestor was made, and whether its body changed"
+    return Table("lineage", title, frame, notes=notes)
+
+
 TableFunction = Callable[[AnalysisData, TableOptions], Table]
 
 TABLES: Mapping[str, TableFunction] = {
     "speed-threshold": speed_threshold_table,
     "joints": joints_table,
     "summary": summary_table,
+    "lineage": lineage_table,
 }
 
 

@@ -10,21 +10,26 @@ import click
 from rich.console import Console
 
 from revolt.analysis import (
+    DEFAULT_MORPHOSPACE,
     FIGURE_FORMATS,
     FIGURES,
+    REPORT_FORMATS,
     TABLE_FORMATS,
     TABLES,
     AnalysisData,
     FigureOptions,
     TableOptions,
+    VideoSettings,
     load_analysis,
     make_figure,
     make_table,
+    record_lookup,
     render_text,
     save_figure,
     to_rich,
     write_report,
 )
+from revolt.analysis.videos import RecordLookup
 from revolt.cli.options import db_option
 from revolt.errors import UsageError
 from revolt.store import open_store
@@ -54,6 +59,19 @@ _SUFFIX_FORMATS = {".csv": "csv", ".json": "json", ".md": "md", ".txt": "rich"}
 @click.option("--battery-experiment", "battery", metavar="NAME", help="Default: the NSGA-II one.")
 @click.option("--max-bodies", type=int, default=40, show_default=True, help="Per experiment.")
 @click.option("--copies", is_flag=True, help="bodies: draw every copy of a robot on the front.")
+@click.option("--robot", metavar="ID", help="lineage: this robot (default: each one's fastest).")
+@click.option(
+    "--morphospace",
+    "morphospace",
+    metavar="X,Y",
+    default=",".join(DEFAULT_MORPHOSPACE),
+    show_default=True,
+    help="morphospace: two body descriptors.",
+)
+@click.option("--no-videos", "no_videos", is_flag=True, help="--all: render no videos.")
+@click.option(
+    "--video-seconds", type=float, default=4.0, show_default=True, help="Simulated s per video."
+)
 def analyze(
     db: str,
     figure: str | None,
@@ -68,20 +86,30 @@ def analyze(
     battery: str | None,
     max_bodies: int,
     copies: bool,
+    robot: str | None,
+    morphospace: str,
+    no_videos: bool,
+    video_seconds: float,
 ) -> None:
     """Make the paper's figures and tables from a results database.
 
     Each figure is written as an image with the data it plots beside it (CSV, same name);
-    tables print as a Rich table or as CSV, JSON or Markdown. --all writes everything and
-    a one-page report.md into the --out directory.
+    tables print as a Rich table or as CSV, JSON or Markdown. --all writes everything, short
+    videos of each experiment's fastest and most economical moving robot, and a one-page
+    report.md into the --out directory (report.html with --format html: one page with every
+    image and video embedded, which opens offline).
 
     Example: revolt analyze --db results.db --figure speed --out figures/
+
+    Example: revolt analyze --db results.db --all --format html --out report/
     """
     if [figure is not None, table is not None, everything].count(True) != 1:
         raise UsageError("choose exactly one of --figure NAME, --table NAME or --all")
     _check_ranges(threshold, joints, generation, max_bodies)
-    figure_options = FigureOptions(threshold, generation, battery, max_bodies, copies)
-    table_options = TableOptions(threshold, joints, generation)
+    figure_options = FigureOptions(
+        threshold, generation, battery, max_bodies, copies, robot, _axes(morphospace)
+    )
+    table_options = TableOptions(threshold, joints, generation, robot)
     with open_store(db, create=False) as store:
         data = load_analysis(store, tuple(experiments))
         if figure is not None:
@@ -89,10 +117,22 @@ def analyze(
         elif table is not None:
             _table(data, table, out, fmt, table_options)
         else:
-            _report(data, out, fmt, figure_options, table_options, store.label)
+            records = None if no_videos else record_lookup(store)
+            videos = (records, VideoSettings(seconds=video_seconds))
+            _report(data, out, fmt, figure_options, table_options, store.label, videos)
+
+
+def _axes(text: str) -> tuple[str, str]:
+    names = [part.strip() for part in text.split(",")]
+    if len(names) != 2 or not all(names):
+        raise UsageError(
+            f"--morphospace takes two descriptors, e.g. extensiveness,coverage (got {text!r})"
+        )
+    return names[0], names[1]
 
 
 def _check_ranges(threshold: float, joints: int, generation: int | None, max_bodies: int) -> None:
+    # (--video-seconds is checked by VideoSettings, which is built before anything runs.)
     if not math.isfinite(threshold):
         raise UsageError(f"--threshold must be a finite speed in cm/s (got {threshold})")
     if joints < 0:
@@ -155,11 +195,15 @@ def _report(
     figure_options: FigureOptions,
     table_options: TableOptions,
     source: str,
+    videos: tuple[RecordLookup | None, VideoSettings],
 ) -> None:
     chosen = fmt or "png"
-    if chosen not in FIGURE_FORMATS:
-        raise UsageError(f"--all writes figures as {', '.join(FIGURE_FORMATS)} (got {chosen})")
+    if chosen not in REPORT_FORMATS:
+        raise UsageError(
+            f"--all writes figures as {', '.join(FIGURE_FORMATS)} or a page as html (got {chosen})"
+        )
     directory = out or Path(DEFAULT_REPORT_DIR)
+    records, video_settings = videos
     result = write_report(
         data,
         directory,
@@ -167,7 +211,14 @@ def _report(
         figure_options=figure_options,
         table_options=table_options,
         source=source,
+        records=records,
+        video_settings=video_settings,
     )
     for what, reason in result.skipped.items():
         click.echo(f"skipped {what}: {reason}")
+    if result.video_time is not None:
+        click.echo(
+            f"videos: {len(result.videos)} robots rendered in {result.video_time:.1f} s "
+            "(--no-videos skips them)"
+        )
     click.echo(f"wrote {len(result.written)} files and {result.path}")
