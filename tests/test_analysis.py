@@ -65,7 +65,33 @@ def synthetic_population(
                             "size": joints + 1,
                         }
                     )
-    return pd.DataFrame(rows)
+    return _with_lineage(pd.DataFrame(rows), seed)
+
+
+def _with_lineage(frame: pd.DataFrame, seed: int) -> pd.DataFrame:
+    """Parents from the run's previous generation and three more descriptors per robot.
+
+    A separate random stream leaves the other columns as they were drawn before.
+    """
+    rng = np.random.default_rng(seed + 1000)
+    parents = []
+    for row in frame.itertuples():
+        earlier = frame[
+            (frame["experiment"] == row.experiment)
+            & (frame["repetition"] == row.repetition)
+            & (frame["generation"] == row.generation - 1)
+        ]["robot_id"].tolist()
+        count = int(rng.integers(1, 3))
+        parents.append(";".join(rng.choice(earlier, size=count)) if earlier else "")
+    frame["parents"] = parents
+    for name in ("extensiveness", "coverage", "symmetry"):
+        frame[name] = rng.uniform(0, 1, size=len(frame)).round(2)
+    return frame
+
+
+def synthetic_robots(population: pd.DataFrame) -> pd.DataFrame:
+    """The robot frame of a synthetic population: every member is born in its generation."""
+    return population.drop(columns=["generation"]).reset_index(drop=True)
 
 
 def synthetic_generations(population: pd.DataFrame, stored: bool = True) -> pd.DataFrame:
@@ -96,6 +122,7 @@ def synthetic_data(seed: int = 5, **kwargs: int) -> AnalysisData:
         synthetic_generations(population),
         configs,
         genotypes=lambda ids: {i: genotypes[i] for i in ids},
+        robots=synthetic_robots(population),
     )
 
 

@@ -19,6 +19,8 @@ from revolt.errors import UsageError
 from revolt.genotype import GenotypeSettings, from_json, random_genotype, to_json
 from revolt.store import RobotRow, open_store
 
+DESCRIPTORS = ("joints", "bricks", "size", "extensiveness", "coverage", "symmetry")
+
 
 def _config(name: str, formulation: str) -> dict[str, Any]:
     return {
@@ -70,12 +72,13 @@ def fill_database(
                     new = []
                     for row in members.to_dict(orient="records"):
                         genotypes[row["robot_id"]] = to_json(random_genotype(rng, settings))
-                        descriptors = {k: float(row[k]) for k in ("joints", "bricks", "size")}
+                        descriptors = {k: float(row[k]) for k in DESCRIPTORS if k in row}
+                        parents = str(row.get("parents") or "")
                         new.append(
                             RobotRow(
                                 id=row["robot_id"],
                                 genotype_json=genotypes[row["robot_id"]],
-                                parents=(),
+                                parents=tuple(parents.split(";")) if parents else (),
                                 born=int(gen),
                                 descriptors=descriptors,
                                 measures=_measures(row),

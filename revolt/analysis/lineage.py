@@ -31,6 +31,7 @@ from revolt.analysis.data import (
     experiment_config,
     require_robots,
 )
+from revolt.body import Robot
 from revolt.errors import UsageError
 from revolt.genotype import Genotype, from_json
 
@@ -44,9 +45,21 @@ LINE_COLUMNS = (
     "mutated_rules",
     "inherited",
     "body",
+    "kept_from",
     "body_change",
+    "brain",
     "speed",
     "remaining_charge",
+)
+#: The line's columns that the figure's CSV adds to each ancestor on the line.
+BIRTH_COLUMNS = (
+    "operator",
+    "mutated_rules",
+    "inherited",
+    "body",
+    "kept_from",
+    "body_change",
+    "brain",
 )
 
 
@@ -151,9 +164,9 @@ def lineage(data: AnalysisData, robot_id: str) -> Lineage:
     config = experiment_config(data, experiment)
     by_id = rows.set_index("robot_id", drop=False)
     walk, genotypes = _line_of_descent(by_id, robot_id, data)
-    bodies = {pid: rebuild(text, config).body for pid, text in genotypes.items()}
+    robots_built = {pid: rebuild(text, config) for pid, text in genotypes.items()}
     line = pd.DataFrame(
-        [_line_row(by_id, child, parents, birth, bodies) for child, parents, birth in walk],
+        [_line_row(by_id, step, robots_built) for step in walk],
         columns=list(LINE_COLUMNS),
     )
     rows["on_line"] = rows["robot_id"].isin(line["robot_id"])
@@ -183,34 +196,65 @@ def _line_of_descent(
         current = line_parent(birth, parents)
 
 
-def _line_row(
-    by_id: pd.DataFrame,
-    child: str,
-    parents: tuple[str, ...],
-    birth: Birth,
-    bodies: Mapping[str, object],
-) -> list[object]:
-    body, change = "initial", ""
+def _line_row(by_id: pd.DataFrame, step: Step, built: Mapping[str, Robot]) -> list[object]:
+    child, parents, birth = step
+    body, kept_from, brain, change = "initial", "", "initial", ""
     if parents:
-        kept = [p for p in dict.fromkeys(parents) if bodies[p] == bodies[child]]
-        body = f"kept ({short_id(kept[0])})" if kept else "new"
+        distinct = list(dict.fromkeys(parents))
+        kept = [p for p in distinct if built[p].body == built[child].body]
+        body, kept_from = ("kept", kept[0]) if kept else ("new", "")
+        same_brain = any(built[p].brain == built[child].brain for p in distinct)
+        brain = "kept" if same_brain else "new"
         change = _counted_change(by_id, line_parent(birth, parents), child)
     inherited = "; ".join(
-        f"{', '.join(names) or 'none'} from {short_id(pid)}"
-        for pid, names in birth.inherited.items()
+        f"{' '.join(names) or 'none'} from {pid}" for pid, names in birth.inherited.items()
     )
     return [
         int(_cell(by_id, child, "born")),
         child,
-        ", ".join(short_id(p) for p in parents),
+        ";".join(parents),
         birth.operator,
-        ", ".join(birth.mutated_rules),
+        " ".join(birth.mutated_rules),
         inherited,
         body,
+        kept_from,
         change,
+        brain,
         float(_cell(by_id, child, "speed")),
         float(_cell(by_id, child, "remaining_charge")),
     ]
+
+
+def made_by(row: pd.Series) -> str:
+    """``crossover of g0-i2 and g0-i3, mutation of AJ1``: one birth of the line, in words."""
+    parents = [short_id(p) for p in dict.fromkeys(parent_ids(row["parents"]))]
+    operator = str(row["operator"])
+    if operator == "initial":
+        return "initial population"
+    if operator.startswith("crossover"):
+        text = f"crossover of {' and '.join(parents)}"
+        if len(parents) == 1:
+            text += " with itself"
+    else:
+        text = f"{'mutation' if operator == 'mutation' else 'copy'} of {parents[0]}"
+    if row["mutated_rules"] and operator.startswith("crossover"):
+        text += f", mutation of {row['mutated_rules']}"
+    elif row["mutated_rules"]:
+        text += f" in {row['mutated_rules']}"
+    return text
+
+
+def body_text(row: pd.Series) -> str:
+    """``new: size 8->9, joints 3->4``, ``kept from g0-i2, new brain`` or ``initial``.
+
+    The brain is the oscillators the genotype sets: a body can stay while they change.
+    """
+    if row["body"] == "kept":
+        brain = ", new brain" if row["brain"] == "new" else ""
+        return f"kept from {short_id(str(row['kept_from']))}{brain}"
+    if row["body"] == "new":
+        return f"new: {row['body_change']}" if row["body_change"] else "new (same counts)"
+    return str(row["body"])
 
 
 def _cell(frame: pd.DataFrame, row: str, column: str) -> Any:
@@ -261,6 +305,7 @@ def lineage_frame(found: Sequence[Lineage], drawn: Sequence[pd.DataFrame]) -> pd
         part = item.ancestors[[c for c in keep if c in item.ancestors.columns]].copy()
         part.insert(0, "lineage_of", item.robot_id)
         part["drawn"] = part["robot_id"].isin(shown["robot_id"])
+        part = part.merge(item.line[["robot_id", *BIRTH_COLUMNS]], on="robot_id", how="left")
         parts.append(part.sort_values(["born", "robot_id"], ascending=[True, True]))
     return pd.concat(parts, ignore_index=True)
 
@@ -310,12 +355,16 @@ def _notes(item: Lineage, drawn: pd.DataFrame) -> str:
     births = item.line[item.line["body"] != "initial"]
     new = int((births["body"] == "new").sum())
     total = len(item.ancestors)
-    generations = item.ancestors["born"].nunique()
+    generations = int(item.ancestors["born"].nunique())
     return (
-        f"{item.experiment} {short_id(item.robot_id)}: {total} ancestors in {generations} "
-        f"generations, {len(drawn)} drawn; {len(births)} births on the line of descent, "
-        f"{new} of them changed the body"
+        f"{item.experiment} {short_id(item.robot_id)}: ancestry of {_count(total, 'robot')} "
+        f"(itself included) over {_count(generations, 'generation')}, {len(drawn)} drawn; "
+        f"births on the line of descent: {len(births)}, body changed in {new}"
     )
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
 
 def draw_lineages(
@@ -409,12 +458,28 @@ def _connect(block: Any, line_axes: list[Any]) -> None:
 def lineage_table_frame(
     data: AnalysisData, robot: str | None = None
 ) -> tuple[pd.DataFrame, tuple[str, ...]]:
-    """The births along each line of descent (robot first, back to generation 0), and notes."""
+    """The births along each line of descent (robot first, back to generation 0), and notes.
+
+    One row per birth: experiment, generation, robot, how it was made (operator and
+    parents), whether its body changed (and how its counts moved), speed and charge.
+    Every detail (rules inherited from each parent) is in the lineage figure's CSV.
+    """
     found = lineages(data, robot)
     parts = []
     for item in found:
-        part = item.line.copy()
-        part.insert(0, "experiment", item.experiment)
-        parts.append(part)
+        line = item.line
+        parts.append(
+            pd.DataFrame(
+                {
+                    "experiment": item.experiment,
+                    "generation": line["generation"],
+                    "robot": [short_id(r) for r in line["robot_id"]],
+                    "made_by": [made_by(row) for _, row in line.iterrows()],
+                    "body": [body_text(row) for _, row in line.iterrows()],
+                    "speed": line["speed"],
+                    "remaining_charge": line["remaining_charge"],
+                }
+            )
+        )
     notes = tuple(_notes(item, drawn_ancestors(item)) for item in found)
     return pd.concat(parts, ignore_index=True), notes

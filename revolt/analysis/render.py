@@ -17,7 +17,7 @@ from revolt.analysis.tables import Table
 from revolt.errors import UsageError
 
 TABLE_FORMATS = ("rich", "csv", "json", "md")
-_SHORT = {"remaining_charge": "charge"}  # keeps the summary within a terminal's width
+_SHORT = {"remaining_charge": "charge"}  # keeps the tables within a terminal's width
 
 
 def _cell(value: Any) -> str:
@@ -74,10 +74,14 @@ def to_rich(table: Table, console: Console) -> None:
     frame, merged = _compact(table.frame)
     out = RichTable(title=table.title, caption=" ".join(_legend(merged)) or None)
     for column in frame.columns:
-        justify: Literal["left", "right"] = "left" if column == "experiment" else "right"
-        # Names and counts stay whole; the long "median [q1, q3]" cells may wrap.
-        whole = str(column) not in merged
-        out.add_column(str(column), justify=justify, overflow="fold", no_wrap=whole)
+        name = str(column)
+        numeric = pd.api.types.is_numeric_dtype(frame[column])
+        left = name == "experiment" or not (numeric or name in merged)
+        justify: Literal["left", "right"] = "left" if left else "right"
+        # Names and numbers stay whole; "median [q1, q3]" cells and other texts (the
+        # lineage's) may wrap, or a wide table would squeeze other columns to nothing.
+        whole = name == "experiment" or numeric
+        out.add_column(_SHORT.get(name, name), justify=justify, overflow="fold", no_wrap=whole)
     for row in _rows(frame):
         out.add_row(*row)
     console.print(out)
