@@ -129,3 +129,19 @@ def fill_run() -> Callable[..., list[list[str]]]:
 def tiny_config() -> Callable[[str], dict[str, Any]]:
     """``tiny_config(name)``: an experiment's stored config under the ``tiny`` profile."""
     return _tiny_config
+
+
+@pytest.fixture(scope="session")
+def views_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Both experiments of tests/data/views.toml (2 runs, generations 0..4, 1 s episodes),
+    evolved by `revolt evolve` into a real SQLite file, once per session."""
+    from click.testing import CliRunner
+
+    from revolt.cli import cli
+
+    path = tmp_path_factory.mktemp("views") / "views.db"
+    config = REPO / "tests" / "data" / "views.toml"
+    args = ["evolve", "--config", str(config), "--db", str(path), "--workers", "0", "--quiet"]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    return path

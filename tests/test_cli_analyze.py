@@ -115,8 +115,9 @@ def test_table_to_a_file_takes_the_format_from_the_suffix(database: Path, tmp_pa
 
 def test_all_writes_every_figure_table_and_the_report(database: Path, tmp_path: Path) -> None:
     out = tmp_path / "report"
-    result = run("--db", database, "--all", "--out", out)
+    result = run("--db", database, "--all", "--out", out, "--no-videos")
     assert result.exit_code == 0, result.output
+    assert not (out / "videos").exists() and "videos:" not in result.output
     report = (out / "report.md").read_text()
     for name in FIGURES:
         assert (out / f"{name}.png").exists() and (out / f"{name}.csv").exists()
@@ -128,14 +129,14 @@ def test_all_writes_every_figure_table_and_the_report(database: Path, tmp_path: 
 
 
 def test_all_on_one_experiment_skips_comparisons_and_says_why(single: Path, tmp_path: Path) -> None:
-    result = run("--db", single, "--all", "--out", tmp_path)
+    result = run("--db", single, "--all", "--out", tmp_path, "--no-videos")
     assert result.exit_code == 0, result.output
     report = (tmp_path / "report.md").read_text()
     assert "## Skipped" in report
     for name in ("speed", "battery", "balance", "size-speed"):
         assert f"**figure {name}**" in report and not (tmp_path / f"{name}.png").exists()
         assert f"skipped figure {name}" in result.output
-    for name in ("pareto", "bodies", "hypervolume"):
+    for name in ("pareto", "bodies", "hypervolume", "lineage", "morphology", "morphospace"):
         assert (tmp_path / f"{name}.png").exists()
     assert "**table joints**" in report and (tmp_path / "summary.csv").exists()
 
@@ -196,9 +197,9 @@ def test_help_has_an_example() -> None:
     assert "Example: revolt analyze" in result.output
 
 
-def assert_full_report(db: Path, out: Path) -> str:
+def assert_full_report(db: Path, out: Path, *options: str) -> str:
     """``revolt analyze --all`` on any two-experiment database: every file, named in the report."""
-    result = run("--db", db, "--all", "--out", out)
+    result = run("--db", db, "--all", "--out", out, *options)
     assert result.exit_code == 0, result.output
     report = (out / "report.md").read_text()
     for name in FIGURES:
@@ -214,7 +215,7 @@ def assert_full_report(db: Path, out: Path) -> str:
 
 def test_report_on_stored_rows_with_failed_robots(filled_db: Path, tmp_path: Path) -> None:
     # filled_db holds a failed robot (NaN balance, valid False) in every generation.
-    report = assert_full_report(filled_db, tmp_path / "report")
+    report = assert_full_report(filled_db, tmp_path / "report", "--no-videos")
     assert "## Skipped" not in report
     summary = pd.read_csv(tmp_path / "report" / "summary.csv")
     assert summary["balance_median"].notna().all()

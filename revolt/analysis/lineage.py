@@ -385,19 +385,22 @@ def draw_lineages(
     axes_drawn = []
     for block, item, part, width in zip(blocks, found, drawn, columns, strict=True):
         config = experiment_config(data, item.experiment)
-        axes_drawn += _draw_block(block, item, part, width, genotypes, config)
+        grid = block.subplots(max(rows), width, squeeze=False)
+        axes_drawn += _draw_block(block, grid, item, part, genotypes, config)
     same_scale(axes_drawn)
     return fig
 
 
 def _draw_block(
     block: Any,
+    grid: Any,
     item: Lineage,
     part: pd.DataFrame,
-    width: int,
     genotypes: Mapping[str, str],
     config: Mapping[str, Any],
 ) -> list[Any]:
+    """Draw one lineage into ``grid`` (as many rows as the longest lineage, so that a cell
+    has the same size in every block), oldest generation at the top."""
     from revolt.analysis.bodies import rebuild
     from revolt.body import draw_body
 
@@ -406,7 +409,6 @@ def _draw_block(
         f"{item.experiment} r{item.repetition}\nancestry of {short_id(item.robot_id)}",
         fontsize=10,
     )
-    grid = block.subplots(len(generations), width, squeeze=False)
     for ax in grid.ravel():
         ax.set_axis_off()
     line_axes = []

@@ -110,6 +110,7 @@ def analyze(
         threshold, generation, battery, max_bodies, copies, robot, _axes(morphospace)
     )
     table_options = TableOptions(threshold, joints, generation, robot)
+    video_settings = VideoSettings(seconds=video_seconds)
     with open_store(db, create=False) as store:
         data = load_analysis(store, tuple(experiments))
         if figure is not None:
@@ -118,7 +119,7 @@ def analyze(
             _table(data, table, out, fmt, table_options)
         else:
             records = None if no_videos else record_lookup(store)
-            videos = (records, VideoSettings(seconds=video_seconds))
+            videos = (records, video_settings)
             _report(data, out, fmt, figure_options, table_options, store.label, videos)
 
 
@@ -132,7 +133,7 @@ def _axes(text: str) -> tuple[str, str]:
 
 
 def _check_ranges(threshold: float, joints: int, generation: int | None, max_bodies: int) -> None:
-    # (--video-seconds is checked by VideoSettings, which is built before anything runs.)
+    # (--video-seconds is checked by VideoSettings, also before anything is read.)
     if not math.isfinite(threshold):
         raise UsageError(f"--threshold must be a finite speed in cm/s (got {threshold})")
     if joints < 0:
