@@ -10,11 +10,18 @@ import pytest
 from click.testing import CliRunner, Result
 from PIL import Image
 
-from revolt.analysis import load_analysis, pareto_points, video_subjects
+from revolt.analysis import (
+    VideoSettings,
+    load_analysis,
+    pareto_points,
+    video_subjects,
+    write_report,
+)
 from revolt.analysis.videos import MOVING_SPEED
 from revolt.cli import cli
+from revolt.errors import UsageError
 from revolt.replay import best_robot
-from revolt.store import open_store
+from revolt.store import RobotRecord, open_store
 
 
 def run(*args: str | Path) -> Result:
@@ -108,3 +115,26 @@ def test_subjects_are_one_row_per_experiment_and_role(views_db: Path) -> None:
         subjects, _ = video_subjects(load_analysis(store))
     assert not subjects.duplicated(["experiment", "role"]).any()
     assert set(subjects["role"]) <= {"fastest", "economical", "both"}
+
+
+def test_a_robot_that_cannot_be_replayed_is_skipped_and_the_others_render(
+    views_db: Path, tmp_path: Path
+) -> None:
+    with open_store(views_db, create=False) as store:
+        data = load_analysis(store)
+        subjects, _ = video_subjects(data)
+        broken = str(subjects["robot_id"].iloc[0])
+
+        def records(robot_id: str) -> RobotRecord:
+            if robot_id == broken:
+                raise UsageError("cannot write video: no ffmpeg")
+            return store.robot(robot_id)
+
+        result = write_report(
+            data, tmp_path, records=records, video_settings=VideoSettings(seconds=0.3)
+        )
+    assert [v.robot_id for v in result.videos] == subjects["robot_id"].iloc[1:].tolist()
+    reasons = [reason for key, reason in result.skipped.items() if key.startswith("video ")]
+    assert reasons == [f"{broken}: cannot write video: no ffmpeg"]
+    assert all(v.gif.is_file() and v.mp4.is_file() for v in result.videos)
+    assert f"{broken}: cannot write video" in (tmp_path / "report.md").read_text()

@@ -43,7 +43,13 @@ from revolt.analysis.render import (
 from revolt.analysis.report import REPORT_FORMATS, ReportResult, write_report
 from revolt.analysis.stats import WelchResult, quartile_summary, welch_test
 from revolt.analysis.tables import TABLES, Table, TableOptions, make_table
-from revolt.analysis.videos import Video, VideoSettings, render_videos, video_subjects
+from revolt.analysis.videos import (
+    RenderedVideos,
+    Video,
+    VideoSettings,
+    render_videos,
+    video_subjects,
+)
 
 __all__ = [
     "DEFAULT_MORPHOSPACE",
@@ -56,6 +62,7 @@ __all__ = [
     "FigureOptions",
     "FigureResult",
     "Lineage",
+    "RenderedVideos",
     "ReportResult",
     "Table",
     "TableOptions",

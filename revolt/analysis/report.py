@@ -155,8 +155,9 @@ def _write_videos(
     except UsageError as exc:
         result.skipped["videos"] = str(exc)
         return
-    result.skipped.update(skipped)
-    result.videos, result.video_time = render_videos(subjects, records, out, settings)
+    rendered = render_videos(subjects, records, out, settings)
+    result.skipped.update({**skipped, **rendered.failed})
+    result.videos, result.video_time = rendered.videos, rendered.seconds
     result.written += [path for video in result.videos for path in (video.gif, video.mp4)]
 
 

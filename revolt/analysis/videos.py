@@ -17,7 +17,7 @@ import pandas as pd
 
 from revolt.analysis.data import AnalysisData, best_final_robot, require_experiments
 from revolt.analysis.figures import pareto_points
-from revolt.errors import UsageError
+from revolt.errors import RevoltError, UsageError
 from revolt.store import RobotRecord
 
 #: A robot that covers less than this (cm/s) stands still for the eye: a front's most
@@ -99,27 +99,40 @@ def video_subjects(data: AnalysisData) -> tuple[pd.DataFrame, dict[str, str]]:
     return pd.concat(chosen, ignore_index=True)[columns], skipped
 
 
+@dataclass(frozen=True)
+class RenderedVideos:
+    """The videos written, the robots that could not be filmed (why), and the wall time."""
+
+    videos: list[Video]
+    failed: dict[str, str]
+    seconds: float
+
+
 def render_videos(
     subjects: pd.DataFrame,
     records: RecordLookup,
     out: Path,
     settings: VideoSettings | None = None,
-) -> tuple[list[Video], float]:
+) -> RenderedVideos:
     """Replay each subject headless into ``out/videos`` as a gif and an mp4.
 
-    Returns the videos and the wall time spent. Each replay runs the stored robot with
-    its experiment's settings for ``settings.seconds`` (or its whole stored evaluation
-    if that is shorter); both files are recorded from one replay.
+    Each replay runs the stored robot with its experiment's settings for
+    ``settings.seconds`` (or its whole stored evaluation if that is shorter); both files
+    are recorded from one replay. A robot that cannot be replayed or written (no ffmpeg,
+    a config this version cannot read) is listed in ``failed``; the others still render.
     """
     chosen = settings or VideoSettings()
     started = time.perf_counter()
     directory = out / VIDEO_DIRECTORY
     directory.mkdir(parents=True, exist_ok=True)
-    videos = [
-        _render(row, records(str(row["robot_id"])), directory, chosen)
-        for _, row in subjects.iterrows()
-    ]
-    return videos, time.perf_counter() - started
+    videos: list[Video] = []
+    failed: dict[str, str] = {}
+    for _, row in subjects.iterrows():
+        try:
+            videos.append(_render(row, records(str(row["robot_id"])), directory, chosen))
+        except RevoltError as exc:
+            failed[f"video {row['experiment']} {row['role']}"] = f"{row['robot_id']}: {exc}"
+    return RenderedVideos(videos, failed, time.perf_counter() - started)
 
 
 def _render(row: pd.Series, record: RobotRecord, directory: Path, settings: VideoSettings) -> Video:
