@@ -181,3 +181,34 @@ def test_crossover_rules_come_from_either_parent_and_the_rest_was_mutated() -> N
     # The same robot drawn twice by the tournaments: crossover ran, on one genotype.
     itself = describe_birth(MOTHER, [("m", MOTHER), ("m", MOTHER)])
     assert itself.operator == "crossover" and itself.inherited == {"m": ("C", "B", "AJ1", "AJ2")}
+
+
+# --- how much of a large lineage is drawn (synthetic frames) --------------------------------
+
+
+def test_a_wide_and_long_lineage_is_cut_to_what_a_figure_can_show() -> None:
+    from test_analysis import synthetic_data
+
+    from revolt.analysis.lineage import LINEAGE_COLUMNS, MAX_ROWS, drawn_ancestors
+
+    data = synthetic_data(seed=3, repetitions=1, generations=40, size=12)
+    robot_id = "battery-r0-g39-i0"
+    found = lineage(data, robot_id)
+    drawn = drawn_ancestors(found)
+    assert (
+        found.ancestors["born"].nunique() == 40
+        and found.ancestors.groupby("born").size().max() > LINEAGE_COLUMNS
+    )
+    generations = sorted(drawn["born"].unique())
+    assert len(generations) == MAX_ROWS and {0, 39} <= set(generations)
+    assert drawn.groupby("born").size().max() == LINEAGE_COLUMNS
+    # The line of descent comes first: every drawn generation shows its member of the line.
+    on_line = found.ancestors[found.ancestors["on_line"]]
+    shown = on_line[on_line["born"].isin(generations)]
+    assert set(shown["robot_id"]) <= set(drawn["robot_id"])
+    # Generations where the line's body changed take every row left after the first and
+    # the last, spread over the run (here there are more of them than rows).
+    changed = set(found.line.loc[found.line["body"] == "new", "generation"])
+    assert len(changed) > MAX_ROWS
+    inner = set(generations) - {0, 39}
+    assert inner <= changed and min(inner) < 5 and max(inner) > 34

@@ -325,17 +325,24 @@ def drawn_ancestors(item: Lineage) -> pd.DataFrame:
 
 def _chosen_generations(generations: list[int], preferred: set[int]) -> list[int]:
     """All of ``generations`` if few enough; else the first, the last and the preferred
-    ones, then evenly spaced others, up to :data:`MAX_ROWS`."""
+    ones, then others, each group evenly spread, up to :data:`MAX_ROWS` in all."""
     if len(generations) <= MAX_ROWS:
         return generations
     chosen = {generations[0], generations[-1]}
-    chosen |= set(sorted(preferred & set(generations))[: MAX_ROWS - 2])
-    rest = [g for g in generations if g not in chosen]
-    room = MAX_ROWS - len(chosen)
-    if room > 0 and rest:
-        step = len(rest) / room
-        chosen |= {rest[int(k * step)] for k in range(room)}
+    for group in (sorted(preferred & set(generations)), generations):
+        rest = [g for g in group if g not in chosen]
+        chosen |= set(_spread(rest, MAX_ROWS - len(chosen)))
     return sorted(chosen)
+
+
+def _spread(items: list[int], count: int) -> list[int]:
+    """``count`` of ``items`` (all if fewer), evenly spaced from the first."""
+    if count <= 0:
+        return []
+    if count >= len(items):
+        return items
+    step = len(items) / count
+    return [items[int(k * step)] for k in range(count)]
 
 
 def lineage_view(

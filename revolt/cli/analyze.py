@@ -48,7 +48,10 @@ _SUFFIX_FORMATS = {".csv": "csv", ".json": "json", ".md": "md", ".txt": "rich"}
     "--format",
     "fmt",
     metavar="FORMAT",
-    help=f"Figures: {', '.join(FIGURE_FORMATS)} (png); tables: {', '.join(TABLE_FORMATS)} (rich).",
+    help=(
+        f"Figures: {', '.join(FIGURE_FORMATS)} (png); tables: {', '.join(TABLE_FORMATS)} "
+        "(rich); --all: a figure format, or html for one self-contained page."
+    ),
 )
 @click.option(
     "--experiment", "experiments", multiple=True, metavar="NAME", help="Only these (repeatable)."
@@ -59,7 +62,9 @@ _SUFFIX_FORMATS = {".csv": "csv", ".json": "json", ".md": "md", ".txt": "rich"}
 @click.option("--battery-experiment", "battery", metavar="NAME", help="Default: the NSGA-II one.")
 @click.option("--max-bodies", type=int, default=40, show_default=True, help="Per experiment.")
 @click.option("--copies", is_flag=True, help="bodies: draw every copy of a robot on the front.")
-@click.option("--robot", metavar="ID", help="lineage: this robot (default: each one's fastest).")
+@click.option(
+    "--robot", metavar="ID", help="lineage: this robot (default: each experiment's best)."
+)
 @click.option(
     "--morphospace",
     "morphospace",
@@ -68,9 +73,13 @@ _SUFFIX_FORMATS = {".csv": "csv", ".json": "json", ".md": "md", ".txt": "rich"}
     show_default=True,
     help="morphospace: two body descriptors.",
 )
-@click.option("--no-videos", "no_videos", is_flag=True, help="--all: render no videos.")
+@click.option("--no-videos", "no_videos", is_flag=True, help="--all: replay no robots into videos.")
 @click.option(
-    "--video-seconds", type=float, default=4.0, show_default=True, help="Simulated s per video."
+    "--video-seconds",
+    type=float,
+    default=4.0,
+    show_default=True,
+    help="--all: simulated seconds per video.",
 )
 def analyze(
     db: str,
