@@ -64,6 +64,7 @@ KINDS: dict[str, str] = {
     "csv": _TEXT,
     "json": _TEXT,
     "md": _TEXT,
+    "html": _TEXT,
     "txt": _TEXT,
     "urdf": _TEXT,
     "svg": _TEXT,

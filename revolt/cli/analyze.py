@@ -10,23 +10,28 @@ import click
 from rich.console import Console
 
 from revolt.analysis import (
+    DEFAULT_MORPHOSPACE,
     FIGURE_FORMATS,
     FIGURES,
     GENERATION_FIGURES,
     GENERATION_TABLES,
+    REPORT_FORMATS,
     TABLE_FORMATS,
     TABLES,
     AnalysisData,
     FigureOptions,
     TableOptions,
+    VideoSettings,
     load_analysis,
     make_figure,
     make_table,
+    record_lookup,
     render_text,
     save_figure,
     to_rich,
     write_report,
 )
+from revolt.analysis.videos import RecordLookup
 from revolt.cli.options import db_option, force_option, open_db, outputs_for
 from revolt.cli.parsing import flags_for
 from revolt.errors import UsageError
@@ -48,7 +53,10 @@ _TABLE_KINDS = {"csv": "csv", "json": "json", "md": "md", "rich": "txt"}
     "--format",
     "fmt",
     metavar="FORMAT",
-    help=f"Figures: {', '.join(FIGURE_FORMATS)} (png); tables: {', '.join(TABLE_FORMATS)} (rich).",
+    help=(
+        f"Figures: {', '.join(FIGURE_FORMATS)} (png); tables: {', '.join(TABLE_FORMATS)} "
+        "(rich); --all: a figure format, or html for one self-contained page."
+    ),
 )
 @click.option(
     "--experiment", "experiments", multiple=True, metavar="NAME", help="Only these (repeatable)."
@@ -59,6 +67,25 @@ _TABLE_KINDS = {"csv": "csv", "json": "json", "md": "md", "rich": "txt"}
 @click.option("--battery-experiment", "battery", metavar="NAME", help="Default: the NSGA-II one.")
 @click.option("--max-bodies", type=int, default=40, show_default=True, help="Per experiment.")
 @click.option("--copies", is_flag=True, help="bodies: draw every copy of a robot on the front.")
+@click.option(
+    "--robot", metavar="ID", help="lineage: this robot (default: each experiment's best)."
+)
+@click.option(
+    "--morphospace",
+    "morphospace",
+    metavar="X,Y",
+    default=",".join(DEFAULT_MORPHOSPACE),
+    show_default=True,
+    help="morphospace: two body descriptors.",
+)
+@click.option("--no-videos", "no_videos", is_flag=True, help="--all: replay no robots into videos.")
+@click.option(
+    "--video-seconds",
+    type=float,
+    default=4.0,
+    show_default=True,
+    help="--all: simulated seconds per video.",
+)
 @force_option
 def analyze(
     db: str,
@@ -75,23 +102,34 @@ def analyze(
     battery: str | None,
     max_bodies: int,
     copies: bool,
+    robot: str | None,
+    morphospace: str,
+    no_videos: bool,
+    video_seconds: float,
     force: bool,
 ) -> None:
     """Make the paper's figures and tables from a results database.
 
     Each figure is written as an image with the data it plots beside it (CSV, same name);
-    tables print as a Rich table or as CSV, JSON or Markdown. --all writes everything and
-    a one-page report.md into the --out directory. Nothing is written over the database,
+    tables print as a Rich table or as CSV, JSON or Markdown. --all writes everything, short
+    videos of each experiment's fastest and most economical moving robot, and a one-page
+    report.md into the --out directory (report.html with --format html: one page with every
+    image and video embedded, which opens offline). Nothing is written over the database,
     and an existing file of another kind is replaced only with --force.
 
     Example: revolt analyze --db results.db --figure speed --out figures/
+
+    Example: revolt analyze --db results.db --all --format html --out report/
     """
     if [figure is not None, table is not None, everything].count(True) != 1:
         raise UsageError("choose exactly one of --figure NAME, --table NAME or --all")
     _check_ranges(threshold, joints, generation, max_bodies)
     _check_generation(figure, table, generation)
-    figure_options = FigureOptions(threshold, generation, battery, max_bodies, copies)
-    table_options = TableOptions(threshold, joints, generation)
+    figure_options = FigureOptions(
+        threshold, generation, battery, max_bodies, copies, robot, _axes(morphospace)
+    )
+    table_options = TableOptions(threshold, joints, generation, robot)
+    video_settings = VideoSettings(seconds=video_seconds)
     outputs = outputs_for(db, force)
     with flags_for({"experiment": "--experiment"}), open_db(db, db_timeout) as store:
         data = load_analysis(store, tuple(experiments))
@@ -100,10 +138,22 @@ def analyze(
         elif table is not None:
             _table(data, table, out, fmt, table_options, outputs)
         else:
-            _report(data, out, fmt, (figure_options, table_options), store.label, outputs)
+            records = None if no_videos else record_lookup(store)
+            videos = (records, video_settings)
+            _report(data, out, fmt, (figure_options, table_options), store.label, outputs, videos)
+
+
+def _axes(text: str) -> tuple[str, str]:
+    names = [part.strip() for part in text.split(",")]
+    if len(names) != 2 or not all(names):
+        raise UsageError(
+            f"--morphospace takes two descriptors, e.g. extensiveness,coverage (got {text!r})"
+        )
+    return names[0], names[1]
 
 
 def _check_ranges(threshold: float, joints: int, generation: int | None, max_bodies: int) -> None:
+    # (--video-seconds is checked by VideoSettings, also before anything is read.)
     if not math.isfinite(threshold):
         raise UsageError(f"--threshold must be a finite speed in cm/s (got {threshold})")
     if joints < 0:
@@ -193,12 +243,16 @@ def _report(
     options: tuple[FigureOptions, TableOptions],
     source: str,
     outputs: Outputs,
+    videos: tuple[RecordLookup | None, VideoSettings],
 ) -> None:
     figure_options, table_options = options
     chosen = fmt or "png"
-    if chosen not in FIGURE_FORMATS:
-        raise UsageError(f"--all writes figures as {', '.join(FIGURE_FORMATS)} (got {chosen})")
+    if chosen not in REPORT_FORMATS:
+        raise UsageError(
+            f"--all writes figures as {', '.join(FIGURE_FORMATS)} or a page as html (got {chosen})"
+        )
     directory = out or Path(DEFAULT_REPORT_DIR)
+    records, video_settings = videos
     result = write_report(
         data,
         directory,
@@ -207,7 +261,14 @@ def _report(
         table_options=table_options,
         source=source,
         outputs=outputs,
+        records=records,
+        video_settings=video_settings,
     )
     for what, reason in result.skipped.items():
         click.echo(f"skipped {what}: {reason}")
+    if result.video_time is not None:
+        click.echo(
+            f"videos: {len(result.videos)} robots rendered in {result.video_time:.1f} s "
+            "(--no-videos skips them)"
+        )
     click.echo(f"wrote {len(result.written)} files and {result.path}")
