@@ -76,13 +76,15 @@ def maximum_size_genotypes(
 ) -> list[Genotype]:
     """``samples`` random genotypes whose bodies reach the joint limit.
 
-    Among those, the ones with the most bricks are preferred: draws continue until enough
+    The limit is the most joints a body can have as the experiment counts them
+    (``body.joint_cap``: 9 for the paper's 10 under the original's counting). Among those
+    bodies, the ones with the most bricks are preferred: draws continue until enough
     bodies with the joint limit are found, and then the largest are kept.
     """
     if samples < 1:
         raise ConfigError("samples", f"at least 1 (got {samples})")
     found: list[tuple[int, int, Genotype]] = []
-    wanted = config.body.max_joints
+    wanted = config.body.joint_cap
     for draw in range(max_draws):
         genotype = random_genotype(rng, config.genotype)
         body = EvalTask.of(config, to_json(genotype)).develop().body

@@ -23,7 +23,7 @@ def test_calibration_simulates_maximum_size_robots_for_the_full_run() -> None:
     data = json.loads(result.output.strip().splitlines()[-1])
     config = load_config(CONFIG, "tiny")[0]
     assert data["samples"] == 3
-    assert data["joints"] == [config.body.max_joints] * 3
+    assert data["joints"] == [config.body.joint_cap] * 3
     # no battery limit: every robot runs the whole simulated time
     assert data["lifetimes"] == pytest.approx([config.simulation.duration] * 3)
     energies = np.array(data["energies"])

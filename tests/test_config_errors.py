@@ -151,9 +151,10 @@ def test_bad_value_names_its_key(
 
 
 def test_cross_field_range_error_names_where_the_value_was_written(tmp_path: Path) -> None:
-    # tournament_k must not exceed mu: the profile's mu = 4 is fine, an experiment's k = 6
-    # is not.
-    path = _write(tmp_path, "[experiments.battery.evolution]\ntournament_k = 6\n")
+    # Distinct tournaments cannot draw more candidates than mu: the profile's mu = 4 is
+    # fine, an experiment's k = 6 is not.
+    text = '[experiments.battery.evolution]\ntournament_k = 6\ntournament = "distinct"\n'
+    path = _write(tmp_path, text)
     with pytest.raises(ConfigError) as caught:
         load_config(path, "tiny")
     assert caught.value.key == "experiments.battery.evolution.tournament_k"

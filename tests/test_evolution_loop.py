@@ -214,7 +214,8 @@ def test_custom_ids_come_from_the_driver() -> None:
 
 
 def test_nsga2_spreads_the_population_along_the_trade_off() -> None:
-    results = run(small(generations=20, formulation="nsga2"))
+    # Deb's NSGA-II: parents by crowded comparison, so both ends of the front are bred.
+    results = run(small(generations=20, formulation="nsga2", parent_fitness="formulation"))
     assert results[-1].hypervolume > results[0].hypervolume
     final = results[-1].survivors
     assert all(p.measures.valid for r in results[1:] for p in r.survivors)
@@ -224,6 +225,29 @@ def test_nsga2_spreads_the_population_along_the_trade_off() -> None:
     assert fast > max(speeds(results[0])) + 1.0
     assert frugal > CAPACITY - 0.1
     assert results[-1].stats["front_size"] == 20
+
+
+def test_parents_chosen_by_speed_push_the_front_towards_speed() -> None:
+    # The original picked NSGA-II's parents by speed alone (survivors by rank and
+    # crowding): its populations end faster than Deb's, whose parents span the front.
+    by_speed = run(small(generations=20, formulation="nsga2", parent_fitness="speed"))
+    by_front = run(small(generations=20, formulation="nsga2", parent_fitness="formulation"))
+    assert np.median(speeds(by_speed[-1])) > np.median(speeds(by_front[-1]))
+
+
+def test_original_tournaments_never_mate_a_robot_with_itself() -> None:
+    for result in run(small(generations=6, crossover_rate=1.0)):
+        for child in result.offspring:
+            if len(child.parents) == 2:
+                assert child.parents[0] != child.parents[1]
+    # revolt 0.1's independent tournaments sometimes drew one robot twice.
+    twice = [
+        child
+        for result in run(small(generations=6, crossover_rate=1.0, tournament="distinct"))
+        for child in result.offspring
+        if len(child.parents) == 2 and child.parents[0] == child.parents[1]
+    ]
+    assert twice
 
 
 def test_nsga2_loop_keeps_exactly_debs_survivors() -> None:

@@ -20,6 +20,7 @@ from revolt.evolution import (
     truncation,
     weighted_sum,
 )
+from revolt.evolution.selection import distinct_winners, tournament_with_replacement
 
 
 @dataclass(frozen=True)
@@ -163,3 +164,24 @@ def test_selecting_more_than_the_pool_is_refused() -> None:
         truncation(np.zeros(3), 4)
     with pytest.raises(UsageError, match="at least one"):
         tournament(np.zeros(0), 2, np.random.default_rng(0))
+
+
+def test_a_tournament_with_replacement_may_draw_one_robot_k_times() -> None:
+    rng = np.random.default_rng(3)
+    fitness = np.array([0.0, 1.0, 2.0])
+    wins = [tournament_with_replacement(fitness, 4, rng) for _ in range(3000)]
+    # The worst robot wins only when all four draws are it: (1/3)^4 of the time.
+    share = wins.count(0) / len(wins)
+    assert 0.004 < share < 0.025
+    assert wins.count(2) / len(wins) == pytest.approx(1 - (2 / 3) ** 4, abs=0.03)
+
+
+def test_distinct_winners_are_distinct_and_favour_the_best() -> None:
+    rng = np.random.default_rng(4)
+    fitness = np.arange(40, dtype=float)
+    chosen = distinct_winners(fitness, 20, 4, rng)
+    assert len(set(chosen.tolist())) == 20
+    assert np.median(fitness[chosen]) > np.median(fitness)
+    # A pool of ties still ends: the last robots are taken after the patience runs out.
+    flat = distinct_winners(np.zeros(6), 6, 4, rng, patience=50)
+    assert sorted(flat.tolist()) == list(range(6))

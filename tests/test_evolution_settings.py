@@ -51,11 +51,13 @@ def test_pairs_given_as_lists_become_tuples() -> None:
         ("energy_limit", -2.0, ">= 0"),
         ("energy_limit", float("nan"), "finite"),
         ("hypervolume_reference", (0.0, float("inf")), "finite"),
+        ("tournament", "roulette", "'revolve', 'distinct'"),
+        ("parent_fitness", "charge", "'speed', 'formulation'"),
     ],
 )
 def test_a_bad_value_names_its_field(field: str, value: object, message: str) -> None:
     with pytest.raises(ConfigError) as caught:
-        EvolutionSettings(**{field: value})  # type: ignore[arg-type]
+        EvolutionSettings(**{"tournament": "distinct", field: value})  # type: ignore[arg-type]
     assert caught.value.key == field
     assert message in str(caught.value)
     assert "\n" not in str(caught.value)

@@ -45,17 +45,20 @@ def evolved(seed: int, steps: int, config: GenotypeSettings) -> Genotype:
     return genotype
 
 
-def test_random_genotype_is_groups_of_brain_mount_module_move() -> None:
-    genotype = random_genotype(np.random.default_rng(7), GenotypeSettings())
+@pytest.mark.parametrize("sensors", [True, False])
+def test_random_genotype_is_groups_of_brain_mount_module_move(sensors: bool) -> None:
+    genotype = random_genotype(np.random.default_rng(7), GenotypeSettings(sensors=sensors))
     lengths = {name: len(rule) for name, rule in genotype.rules.items()}
     groups = lengths["B"] // 4
     assert 1 <= groups <= 3
-    assert lengths == {"C": 4 * groups + 1, "B": 4 * groups, "AJ1": 4 * groups, "AJ2": 4 * groups}
+    names = ("C", "B", "AJ1", "AJ2", "ST") if sensors else ("C", "B", "AJ1", "AJ2")
+    assert lengths == {name: 4 * groups + (name == "C") for name in names}
     assert genotype.rules[CORE][0] == Symbol(CORE)
-    for name in MODULE_SYMBOLS:
+    modules = ("B", "AJ1", "AJ2", "ST") if sensors else ("B", "AJ1", "AJ2")
+    for name in genotype.names:
         body = genotype.rules[name][1:] if name == CORE else genotype.rules[name]
         for i, symbol in enumerate(body):
-            expected = (BRAIN_COMMANDS, MOUNT_COMMANDS, ("B", "AJ1", "AJ2"), MOVE_COMMANDS)[i % 4]
+            expected = (BRAIN_COMMANDS, MOUNT_COMMANDS, modules, MOVE_COMMANDS)[i % 4]
             assert symbol.name in expected
 
 
@@ -113,7 +116,7 @@ def test_mutation_changes_one_symbol_in_one_rule(seed: int) -> None:
     config = GenotypeSettings()
     parent = random_genotype(rng, config)
     child = mutate(parent, rng, config)
-    changed = [name for name in MODULE_SYMBOLS if parent.rules[name] != child.rules[name]]
+    changed = [name for name in parent.names if parent.rules[name] != child.rules[name]]
     assert len(changed) <= 1
     for name in changed:
         assert abs(len(parent.rules[name]) - len(child.rules[name])) <= 1
@@ -131,6 +134,48 @@ def test_mutation_does_all_three_kinds() -> None:
         )
         seen.add({-1: "delete", 0: "swap", 1: "add"}[delta])
     assert seen == {"delete", "swap", "add"}
+
+
+def test_swap_exchanges_two_symbols_of_a_rule() -> None:
+    # The original's swap draws two symbols and exchanges their (first) positions; revolt
+    # 0.1 replaced one with a fresh random symbol instead.
+    parent = from_text({"B": "addf B movel AJ1(2,3,4) moveb"})
+    rng = np.random.default_rng(0)
+    exchanged = replaced = 0
+    for _ in range(400):
+        child = mutate(parent, rng, GenotypeSettings())
+        for before, after in zip(parent.rules.values(), child.rules.values(), strict=True):
+            if before == after or len(before) != len(after):
+                continue
+            assert sorted(map(repr, before)) == sorted(map(repr, after))  # same symbols
+            moved = [k for k, (a, b) in enumerate(zip(before, after, strict=True)) if a != b]
+            assert len(moved) == 2 and after[moved[0]] == before[moved[1]]
+            exchanged += 1
+        legacy = mutate(parent, rng, GenotypeSettings(mutation="replace"))
+        old, new = parent.rules["B"], legacy.rules["B"]
+        if len(old) == len(new) and old != new:
+            replaced += sorted(map(repr, old)) != sorted(map(repr, new))
+    assert exchanged > 10 and replaced > 5
+
+
+def test_the_original_mutation_never_moves_or_removes_the_core() -> None:
+    rng = np.random.default_rng(6)
+    config = GenotypeSettings()
+    genotype = from_text({"C": "C addf B addl AJ1(2,2,2) moveb"})
+    for _ in range(500):
+        genotype = mutate(genotype, rng, config)
+        rule = genotype.rules[CORE]
+        assert rule[0] == Symbol(CORE) and all(s.name != CORE for s in rule[1:])
+
+
+def test_the_original_add_never_appends_after_the_last_symbol() -> None:
+    rng = np.random.default_rng(8)
+    parent = from_text({"B": "moveb"})
+    for _ in range(200):
+        child = mutate(parent, rng, GenotypeSettings())
+        rule = child.rules["B"]
+        if len(rule) == 2:
+            assert rule[-1] == Symbol("moveb")
 
 
 def test_mutation_never_removes_the_core() -> None:

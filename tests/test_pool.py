@@ -179,7 +179,7 @@ def test_an_exception_becomes_a_failed_result_without_killing_the_worker(
 def test_a_malformed_urdf_fails_cleanly_in_process() -> None:
     (m,) = run(EvaluationPool(workers=0), [marked("<robot")])
     assert not m.valid
-    assert m.failure is not None and m.failure.startswith("error: RevoltError: PyBullet could")
+    assert m.failure is not None and m.failure.startswith("error: RevoltError: the robot's URDF")
 
 
 @pytest.mark.parametrize(

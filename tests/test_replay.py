@@ -47,9 +47,9 @@ def evolved_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def depleting_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A tiny battery run with a 0.1 J battery, so moving robots run out of charge."""
+    """A tiny battery run with a 0.01 J battery, so moving robots run out of charge."""
     path = tmp_path_factory.mktemp("replay") / "depleting.db"
-    overrides = {"simulation.capacity": 0.1, "evolution.generations": 0, "executor.workers": 0}
+    overrides = {"simulation.capacity": 0.01, "evolution.generations": 0, "executor.workers": 0}
     configs = load_config(EXPERIMENTS_TOML, "tiny", ["battery"], overrides)
     with open_store(path) as store:
         run_experiments(configs, store)
@@ -177,7 +177,7 @@ def test_trajectory_of_a_depleted_robot_stops_at_the_capacity(depleting_db: Path
     assert replay(record, recorders=[recorder]).matched
     trajectory = pd.DataFrame(recorder.rows, columns=recorder.columns)
     assert trajectory["time"].iloc[-1] == record.row.measures.lifetime
-    assert _integrated_energy(trajectory) == pytest.approx(0.1, rel=1e-9)
+    assert _integrated_energy(trajectory) == pytest.approx(0.01, rel=1e-9)
     assert trajectory["charge"].iloc[-1] == 0.0
 
 

@@ -86,6 +86,8 @@ def test_nsga2_reaches_the_zdt1_front() -> None:
         mutation_rate=1.0,
         formulation="nsga2",
         hypervolume_reference=(-1.1, -1.1),
+        # Deb's NSGA-II, which ZDT1 measures: parents by crowded comparison, not by f1 only.
+        parent_fitness="formulation",
     )
     variation = RealVariation()
     seed = 7

@@ -14,6 +14,7 @@ recorder is watching.
 from __future__ import annotations
 
 import atexit
+import xml.etree.ElementTree as ElementTree
 import os
 import shutil
 import tempfile
@@ -215,7 +216,10 @@ PYBULLET = BulletEngine()
 
 def _episode(job: Job) -> _Episode | _Refused:
     if job.settings.self_collision:
-        overlap = first_overlap(job.urdf)
+        try:
+            overlap = first_overlap(job.urdf)
+        except ElementTree.ParseError as exc:
+            raise RevoltError(f"the robot's URDF is not well-formed XML ({exc})") from None
         if overlap is not None:
             return _Refused(job, overlap)
     world = get_world()
