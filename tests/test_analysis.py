@@ -283,6 +283,22 @@ def test_joints_table_matches_pandas_and_scipy(data: AnalysisData) -> None:
     assert table.welch is not None and table.welch.p == pytest.approx(expected.pvalue)
 
 
+def test_joints_table_takes_exactly_n_or_at_least_n_and_says_which(data: AnalysisData) -> None:
+    final = _final(data)
+    joints = int(final["joints"].median())
+    exactly = make_table("joints", data, TableOptions(joints=joints))
+    at_least = make_table("joints", data, TableOptions(min_joints=joints))
+    assert f"exactly {joints} joints" in exactly.title
+    assert f"at least {joints} joints" in at_least.title
+    for table, chosen in (
+        (exactly, final[final["joints"] == joints]),
+        (at_least, final[final["joints"] >= joints]),
+    ):
+        counts = chosen.groupby("experiment").size().to_dict()
+        assert dict(zip(table.frame["experiment"], table.frame["robots"], strict=True)) == counts
+    assert at_least.frame["robots"].sum() > exactly.frame["robots"].sum()
+
+
 def test_welch_is_nan_with_a_note_when_a_group_is_too_small(data: AnalysisData) -> None:
     table = make_table("speed-threshold", data, TableOptions(threshold=11.99))
     small = table.frame[table.frame["robots"] < 2]["experiment"].tolist()

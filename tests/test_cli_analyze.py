@@ -106,6 +106,20 @@ def test_table_values_match_a_direct_computation(database: Path, rows: pd.DataFr
     assert document["welch"] is not None
 
 
+def test_min_joints_takes_every_robot_with_that_many_or_more(
+    database: Path, rows: pd.DataFrame
+) -> None:
+    result = run("--db", database, "--table", "joints", "--min-joints", "5", "--format", "json")
+    document = json.loads(result.output)
+    assert "at least 5 joints" in document["title"]
+    final = rows[rows["generation"] == 2]
+    for row in document["rows"]:
+        mine = final[(final["experiment"] == row["experiment"]) & (final["joints"] >= 5)]
+        assert row["robots"] == len(mine)
+    both = run("--db", database, "--table", "joints", "--joints", "5", "--min-joints", "5")
+    assert both.exit_code == 2 and "not both" in both.output
+
+
 def test_table_to_a_file_takes_the_format_from_the_suffix(database: Path, tmp_path: Path) -> None:
     out = tmp_path / "tables" / "summary.json"
     result = run("--db", database, "--table", "summary", "--out", out)

@@ -24,6 +24,9 @@ class TableOptions:
     joints: int = DEFAULT_JOINTS
     generation: int | None = None
     robot: str | None = None  # lineage: this robot instead of each experiment's best
+    # Table 2's caption says "over 8 joints", its text "9 joints": with ``min_joints`` the
+    # table takes every robot with at least that many joints instead of exactly ``joints``.
+    min_joints: int | None = None
 
 
 @dataclass(frozen=True)
@@ -73,11 +76,17 @@ def speed_threshold_table(data: AnalysisData, options: TableOptions) -> Table:
 
 
 def joints_table(data: AnalysisData, options: TableOptions) -> Table:
-    """Final-generation robots with exactly ``options.joints`` joints: their speed."""
+    """Final-generation robots with ``options.joints`` joints (or at least
+    ``options.min_joints``): their speed. The title says which rule was used."""
     pair = require_pair(data, "table joints")
     final = final_generation(data, options.generation)
-    chosen = final[final["joints"] == options.joints]
-    title = f"Speed (cm/s) of final-generation robots with {options.joints} joints"
+    if options.min_joints is not None:
+        chosen = final[final["joints"] >= options.min_joints]
+        which = f"at least {options.min_joints} joints"
+    else:
+        chosen = final[final["joints"] == options.joints]
+        which = f"exactly {options.joints} joints"
+    title = f"Speed (cm/s) of final-generation robots with {which}"
     return _group_table("joints", title, chosen, "speed", pair)
 
 

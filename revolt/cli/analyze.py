@@ -31,6 +31,7 @@ from revolt.analysis import (
     to_rich,
     write_report,
 )
+from revolt.analysis.tables import DEFAULT_JOINTS
 from revolt.analysis.videos import RecordLookup
 from revolt.cli.options import db_option, force_option, open_db, outputs_for
 from revolt.cli.parsing import flags_for
@@ -62,7 +63,12 @@ _TABLE_KINDS = {"csv": "csv", "json": "json", "md": "md", "rich": "txt"}
     "--experiment", "experiments", multiple=True, metavar="NAME", help="Only these (repeatable)."
 )
 @click.option("--threshold", type=float, default=7.0, show_default=True, help="Speed line, cm/s.")
-@click.option("--joints", type=int, default=9, show_default=True, help="Joints for table joints.")
+@click.option(
+    "--joints", type=int, default=None, help="table joints: robots with exactly N joints [9]."
+)
+@click.option(
+    "--min-joints", type=int, default=None, help="table joints: robots with N or more joints."
+)
 @click.option("--generation", type=int, default=None, help="Instead of the final generation.")
 @click.option("--battery-experiment", "battery", metavar="NAME", help="Default: the NSGA-II one.")
 @click.option("--max-bodies", type=int, default=40, show_default=True, help="Per experiment.")
@@ -97,7 +103,8 @@ def analyze(
     fmt: str | None,
     experiments: Sequence[str],
     threshold: float,
-    joints: int,
+    joints: int | None,
+    min_joints: int | None,
     generation: int | None,
     battery: str | None,
     max_bodies: int,
@@ -123,12 +130,15 @@ def analyze(
     """
     if [figure is not None, table is not None, everything].count(True) != 1:
         raise UsageError("choose exactly one of --figure NAME, --table NAME or --all")
-    _check_ranges(threshold, joints, generation, max_bodies)
+    if joints is not None and min_joints is not None:
+        raise UsageError("give --joints N (exactly N) or --min-joints N (N or more), not both")
+    joints = DEFAULT_JOINTS if joints is None else joints
+    _check_ranges(threshold, min(joints, min_joints or joints), generation, max_bodies)
     _check_generation(figure, table, generation)
     figure_options = FigureOptions(
         threshold, generation, battery, max_bodies, copies, robot, _axes(morphospace)
     )
-    table_options = TableOptions(threshold, joints, generation, robot)
+    table_options = TableOptions(threshold, joints, generation, robot, min_joints)
     video_settings = VideoSettings(seconds=video_seconds)
     outputs = outputs_for(db, force)
     with flags_for({"experiment": "--experiment"}), open_db(db, db_timeout) as store:

@@ -14,10 +14,10 @@ recorder is watching.
 from __future__ import annotations
 
 import atexit
-import xml.etree.ElementTree as ElementTree
 import os
 import shutil
 import tempfile
+import xml.etree.ElementTree as ElementTree
 from collections.abc import Sequence
 from typing import Any
 
