@@ -5,6 +5,13 @@ A :class:`Job` (URDF, brain, :class:`SimSettings`) goes in, :class:`Measures` co
 :class:`Recorder`. Where many jobs run (processes, a cluster) is the executors' business.
 """
 
+import os
+
+# MuJoCo picks its OpenGL backend when it is first imported, and without a display only EGL
+# can draw (Mesa's software renderer will do). Every engine module is imported after this
+# package, so MuJoCo's pictures work headless unless MUJOCO_GL says otherwise.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 from revolt.measures import Measures, Pose
 from revolt.sim.battery import discharge, make_meter, step_work
 from revolt.sim.engine import ENGINES, Engine, Job, engine_version, get_engine, simulate, warm_up

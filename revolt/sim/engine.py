@@ -13,13 +13,17 @@ import importlib.metadata
 import os
 import shutil
 import tempfile
+import xml.etree.ElementTree as ElementTree
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 from revolt.body import Robot, to_urdf
 from revolt.brain import Brain
+from revolt.errors import RevoltError
 from revolt.measures import Measures
+from revolt.sim.collisions import first_overlap
+from revolt.sim.measures import failed
 from revolt.sim.recording import Recorder
 from revolt.sim.settings import ENGINES, SimSettings
 
@@ -29,6 +33,7 @@ __all__ = [
     "Job",
     "engine_version",
     "get_engine",
+    "refused",
     "remove_scratch",
     "scratch_dir",
     "simulate",
@@ -36,7 +41,7 @@ __all__ = [
 ]
 
 #: The Python distribution that carries each engine (its version is recorded with results).
-_DISTRIBUTIONS = {"pybullet": "pybullet"}
+_DISTRIBUTIONS = {"pybullet": "pybullet", "mujoco": "mujoco"}
 
 
 @dataclass(frozen=True)
@@ -81,6 +86,10 @@ def get_engine(name: str) -> Engine:
         from revolt.sim.pybullet_engine import PYBULLET
 
         return PYBULLET
+    if name == "mujoco":
+        from revolt.sim.mujoco_engine import MUJOCO
+
+        return MUJOCO
     raise ValueError(f"unknown engine {name!r}; known: {', '.join(ENGINES)}")
 
 
@@ -106,6 +115,25 @@ def warm_up() -> None:
     for name in ENGINES:
         if engine_version(name) != "not installed":
             get_engine(name).warm_up()
+
+
+def refused(job: Job) -> Measures | None:
+    """The failed measures of a body refused at birth, or None if it may be simulated.
+
+    With self-collision on, a body two of whose unhinged parts already overlap is
+    discarded before anything moves, as the original's body analyzer does. Every engine
+    asks this first, so they refuse exactly the same bodies with the same reason.
+    """
+    if not job.settings.self_collision:
+        return None
+    try:
+        overlap = first_overlap(job.urdf)
+    except ElementTree.ParseError as exc:
+        raise RevoltError(f"the robot's URDF is not well-formed XML ({exc})") from None
+    if overlap is None:
+        return None
+    reason = f"body: {overlap[0]} and {overlap[1]} overlap at birth"
+    return failed(reason, job.settings.capacity)
 
 
 def scratch_dir(pid: int) -> str:

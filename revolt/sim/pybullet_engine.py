@@ -17,7 +17,6 @@ import atexit
 import os
 import shutil
 import tempfile
-import xml.etree.ElementTree as ElementTree
 from collections.abc import Sequence
 from typing import Any
 
@@ -27,8 +26,7 @@ from revolt.errors import RevoltError
 from revolt.measures import Measures, Pose
 from revolt.sim.battery import discharge, make_meter
 from revolt.sim.bullet import pb, silenced
-from revolt.sim.collisions import first_overlap
-from revolt.sim.engine import Job, scratch_dir
+from revolt.sim.engine import Job, refused, scratch_dir
 from revolt.sim.measures import balance, exploit, failed, speed_cm_s, speed_seconds
 from revolt.sim.recording import Camera, ControlState, Frame, Recorder
 from revolt.sim.settings import SimSettings
@@ -215,13 +213,9 @@ PYBULLET = BulletEngine()
 
 
 def _episode(job: Job) -> _Episode | _Refused:
-    if job.settings.self_collision:
-        try:
-            overlap = first_overlap(job.urdf)
-        except ElementTree.ParseError as exc:
-            raise RevoltError(f"the robot's URDF is not well-formed XML ({exc})") from None
-        if overlap is not None:
-            return _Refused(job, overlap)
+    refusal = refused(job)
+    if refusal is not None:
+        return _Refused(refusal)
     world = get_world()
     world.reset(job.settings)
     body = world.load(job.urdf, job.settings)
@@ -231,12 +225,11 @@ def _episode(job: Job) -> _Episode | _Refused:
 class _Refused:
     """A body discarded at birth: two of its parts overlap before anything moves."""
 
-    def __init__(self, job: Job, overlap: tuple[str, str]) -> None:
-        self.reason = f"body: {overlap[0]} and {overlap[1]} overlap at birth"
-        self.capacity = job.settings.capacity
+    def __init__(self, measures: Measures) -> None:
+        self.measures = measures
 
     def run(self, recorder: Recorder | None) -> Measures:
-        return failed(self.reason, self.capacity)
+        return self.measures
 
 
 class _Episode:

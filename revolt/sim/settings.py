@@ -9,7 +9,7 @@ from revolt.errors import ConfigError
 
 POWER_MODES = ("positive", "absolute")
 #: The physics engines a simulation can run on.
-ENGINES = ("pybullet",)
+ENGINES = ("pybullet", "mujoco")
 SERVOS = ("velocity", "position")
 SPEED_TIMES = ("lifetime", "duration")
 
@@ -42,9 +42,11 @@ class SimSettings:
     discarded, like the original's body analyzer does (an invalid evaluation). revolt 0.1
     let them pass through each other.
 
-    ``engine`` is the physics engine (:data:`ENGINES`). ``solver_iterations`` is
-    PyBullet's ``numSolverIterations`` (its default, 50; 10 runs 30-40% faster but changes
-    the physics). ``friction`` is the lateral friction of the ground and of every robot
+    ``engine`` is the physics engine (:data:`ENGINES`): ``pybullet`` (the default) or
+    ``mujoco`` (the optional ``revolt[mujoco]``, about ten times the throughput; see
+    docs/ENGINES.md). ``solver_iterations`` is PyBullet's ``numSolverIterations`` (its
+    default, 50; 10 runs 30-40% faster but changes the physics); MuJoCo keeps its own
+    solver defaults. ``friction`` is the lateral friction of the ground and of every robot
     link. The robot starts at the origin, unrotated, with its lowest point
     ``drop_height`` (m) above the ground; settling counts toward speed.
 

@@ -1,0 +1,424 @@
+"""The MuJoCo engine: PyBullet's episode, battery, measures and checks on MuJoCo physics.
+
+An episode has the semantics of :mod:`revolt.sim.pybullet_engine`: the robot starts at
+the origin, unrotated, its lowest point ``drop_height`` above the ground; every
+``control_every`` steps the exploit checks run and the brain's targets at ``t = step * dt``
+go to the servos; the battery drains by the positive (or absolute) work of the delivered
+torques at the mid-step velocity and stops the run on the step it runs dry; the core's
+tilt is sampled every ``sample_every`` steps. The model is :mod:`revolt.sim.mujoco_model`.
+
+Speed. Python at every physics step would cost as much as the physics, so each control
+period is stepped in C by ``mujoco.rollout`` (one call, the command fixed for the period)
+and its states are kept; the meter, the checks and the samples then run in numpy over a
+block of periods. What happens before the battery runs dry does not depend on what comes
+after, so a block simulated past that step ends the run on the same step as stepping one
+at a time (``stepped=True``, the reference the tests hold the fast path to).
+
+Determinism: MuJoCo runs single-threaded here, the rollout and ``mj_step`` compute the
+same states, and the meter adds the same numbers in the same order whatever the block, so
+results are bit-identical across processes, between the two paths and with or without a
+recorder (recorders are told about each block's steps after it is simulated, through a
+scene that shows the state of the step being reported).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+from mujoco import rollout
+
+from revolt.errors import RevoltError
+from revolt.measures import Measures, Pose
+from revolt.sim.battery import discharge
+from revolt.sim.engine import Job, refused
+from revolt.sim.measures import balance, exploit, failed, speed_cm_s, speed_seconds
+from revolt.sim.mujoco_model import Robot, compile_robot
+from revolt.sim.mujoco_scene import MujocoScene, core_pose
+from revolt.sim.recording import ControlState, Recorder
+
+__all__ = ["MUJOCO", "PERIODS_PER_BLOCK", "MujocoEngine", "roll_pitch", "simulate_mujoco"]
+
+Array = npt.NDArray[np.float64]
+
+#: Control periods simulated before the meter and checks run over them: enough that numpy's
+#: per-call cost vanishes, few enough that little is simulated past the end of a run.
+PERIODS_PER_BLOCK = 8
+
+_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
+
+_log = logging.getLogger(__name__)
+
+
+def _quiet_warnings() -> None:
+    """Send MuJoCo's warnings to the log instead of stdout and a MUJOCO_LOG.TXT file in
+    the working directory: an unstable robot is an expected outcome (the exploit check
+    marks it invalid), not news. A handler someone else installed is kept."""
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(lambda message: _log.debug("MuJoCo: %s", message))
+
+
+_quiet_warnings()
+
+_roller: Any = None
+
+
+def _rollout() -> Any:
+    """This process's rollout runner (no threads: one robot at a time, deterministic)."""
+    global _roller
+    if _roller is None:
+        _roller = rollout.Rollout(nthread=0)
+    return _roller
+
+
+class MujocoEngine:
+    """MuJoCo: a model compiled per robot, control periods stepped by rollouts."""
+
+    name = "mujoco"
+
+    def run(self, jobs: Sequence[Job]) -> list[Measures]:
+        """Simulate each job in this process."""
+        return [simulate_mujoco(job) for job in jobs]
+
+    def run_recorded(self, job: Job, recorder: Recorder) -> Measures:
+        """Simulate one job with a recorder watching (the same measures as :meth:`run`)."""
+        return simulate_mujoco(job, recorder)
+
+    def warm_up(self) -> None:
+        """Load MuJoCo and its rollout runner."""
+        _rollout()
+
+
+MUJOCO = MujocoEngine()
+
+
+def simulate_mujoco(
+    job: Job, recorder: Recorder | None = None, *, stepped: bool = False
+) -> Measures:
+    """Simulate one job in MuJoCo; ``stepped`` steps in Python, one ``mj_step`` at a time
+    (the reference for the rollouts: the measures must be the same bits)."""
+    refusal = refused(job)
+    if refusal is not None:
+        return refusal
+    robot = compile_robot(job.urdf, job.settings)
+    episode = _Episode(robot, job, recorder, stepped)
+    try:
+        return episode.run()
+    finally:
+        episode.close()
+
+
+def roll_pitch(quaternion: Array) -> tuple[float, float]:
+    """Roll (about x) and pitch (about y) in radians of a unit quaternion (w, x, y, z),
+    in the z-y-x convention of PyBullet's ``getEulerFromQuaternion``."""
+    w, x, y, z = (float(v) for v in quaternion)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    return roll, pitch
+
+
+@dataclass
+class _Block:
+    """Control periods simulated in a row, starting at step ``first``.
+
+    Row ``r`` of the episode's buffers is the state after step ``first + r``; period ``p``
+    starts at row ``p * control_every``, after a check of ``before[p]`` that found the core
+    at ``poses[p]``; ``commands[p]`` says whether its command was finite. ``reason`` is an
+    exploit found by the check after the last period simulated (the run ends there).
+    """
+
+    first: int
+    rows: int = 0
+    before: list[Array] = field(default_factory=list)
+    poses: list[Pose] = field(default_factory=list)
+    commands: list[bool] = field(default_factory=list)
+    reason: str | None = None
+
+
+@dataclass
+class _End:
+    """How a run ended: steps run, work demanded (J / dt), depletion, exploit reason."""
+
+    steps: int
+    work: float
+    depleted: bool
+    reason: str | None
+
+
+class _Episode:
+    """One run's state: the data, the buffers of a block, the battery and the samples."""
+
+    def __init__(self, robot: Robot, job: Job, recorder: Recorder | None, stepped: bool) -> None:
+        s = job.settings
+        self.robot, self.settings, self.recorder, self.stepped = robot, s, recorder, stepped
+        self.targets = job.brain.targets
+        model = robot.model
+        self.data = mujoco.MjData(model)
+        self.state = np.empty(mujoco.mj_stateSize(model, _STATE))
+        self.data.qpos[:] = robot.start
+        mujoco.mj_getState(model, self.data, self.state, _STATE)
+        self.warmstart = np.zeros(model.nv)
+        self.qpos_at = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME.value)
+        self.qvel_at = self.qpos_at + model.nq
+        rows = PERIODS_PER_BLOCK * s.control_every
+        self.states = np.empty((rows, len(self.state)))
+        self.sensors = np.empty((rows, model.nsensordata))
+        self.controls = np.zeros((rows, model.nu))
+        self.reference_before = np.empty((rows, len(robot.references)))
+        self.v_prev = np.zeros(robot.joints)  # joint velocities after the last step
+        self.work = 0.0  # J / dt, as PyBullet's loop counts it
+        self.power = 0.0  # the last step's work / dt, for the recorder
+        self.commanded = True  # whether the last command was finite
+        self.start = self.last_pose = core_pose(model, robot.core, robot.start)
+        self.rolls: list[float] = []
+        self.pitches: list[float] = []
+        self.scene = MujocoScene(robot, job.urdf, s) if recorder is not None else None
+
+    def close(self) -> None:
+        if self.scene is not None:
+            self.scene.close()
+
+    # -- the run ---------------------------------------------------------------------------
+
+    def run(self) -> Measures:
+        """Simulate block after block, then turn what happened into measures."""
+        s = self.settings
+        first, end = 0, None
+        while end is None and first < s.steps:
+            block = self._simulate(first)
+            end = self._consume(block)
+            first += block.rows
+        if end is None:
+            end = _End(s.steps, self.work, False, None)
+        return self._measures(end)
+
+    def _measures(self, end: _End) -> Measures:
+        s = self.settings
+        reason = end.reason
+        final = self.state[self.qpos_at : self.qpos_at + self.robot.model.nq]
+        if reason is None:
+            reason, pose = self._check(self.state, self.commanded)
+            if reason is None:
+                self.last_pose = pose
+        lifetime = end.steps * s.timestep
+        if self.scene is not None:
+            self.scene.show(final.copy())
+        if reason is not None:
+            return failed(reason, s.capacity, lifetime, self.last_pose)
+        if not self.rolls:
+            self._sample(final)
+        energy, remaining, _ = discharge(s.capacity, end.work * s.timestep)
+        return Measures(
+            speed=speed_cm_s(self.start, self.last_pose, speed_seconds(s, lifetime)),
+            remaining_charge=remaining,
+            energy=energy,
+            balance=balance(self.rolls, self.pitches),
+            lifetime=lifetime,
+            depleted=end.depleted,
+            final_pose=self.last_pose,
+        )
+
+    def _check(self, state: Array, commanded: bool) -> tuple[str | None, Pose]:
+        """An exploit reason for a state (or None), and the core's pose in it.
+
+        Non-finite velocities anywhere, or a non-finite command (MuJoCo drops a NaN
+        control where PyBullet's state turns NaN), show the physics broke.
+        """
+        s, model = self.settings, self.robot.model
+        qpos = state[self.qpos_at : self.qpos_at + model.nq]
+        qvel = state[self.qvel_at : self.qvel_at + model.nv]
+        with np.errstate(all="ignore"):  # a blown-up state may overflow; that is the point
+            joint_values = float(np.sum(qvel)) if commanded else math.nan
+        pose = core_pose(model, self.robot.core, qpos)
+        velocity = qvel[:3].tolist()
+        return exploit(pose[:3], velocity, joint_values, s.max_core_height, s.max_core_speed), pose
+
+    # -- simulating a block ----------------------------------------------------------------
+
+    def _simulate(self, first: int) -> _Block:
+        """Up to :data:`PERIODS_PER_BLOCK` periods from step ``first``, each checked first.
+
+        Which checks count (and so the last sane pose) is settled by :meth:`_consume`,
+        once it is known on which step the run ends.
+        """
+        s = self.settings
+        block = _Block(first)
+        while len(block.before) < PERIODS_PER_BLOCK and first + block.rows < s.steps:
+            reason, pose = self._check(self.state, self.commanded)
+            if reason is not None:
+                block.reason = reason
+                break
+            block.before.append(self.state.copy())
+            block.poses.append(pose)
+            n = min(s.control_every, s.steps - first - block.rows)
+            self._command(first + block.rows, block.rows, n)
+            block.commands.append(self.commanded)
+            self._advance(block.rows, n)
+            block.rows += n
+        return block
+
+    def _command(self, step: int, row: int, n: int) -> None:
+        """Set the servos' command for the period of ``n`` steps starting at ``step``."""
+        s, robot = self.settings, self.robot
+        wanted = np.asarray(self.targets(step * s.timestep), dtype=np.float64)
+        if wanted.shape != (robot.joints,):
+            raise RevoltError(f"brain gave {wanted.size} targets for {robot.joints} joints")
+        self.commanded = bool(np.isfinite(wanted).all())
+        if robot.servo == "position":
+            self.controls[row : row + n] = wanted
+            return
+        # The original's servo: a velocity towards the target, held to the next command.
+        angles = self.state[self.qpos_at + robot.angles]
+        top = s.servo_speed
+        command = np.clip(s.servo_gain * (wanted - angles), -top, top)
+        self.state[self.qvel_at + robot.references] = command
+
+    def _advance(self, row: int, n: int) -> None:
+        """Step ``n`` times from ``self.state``, keeping each state from ``row`` on."""
+        model, data = self.robot.model, self.data
+        states, sensors = self.states[row : row + n], self.sensors[row : row + n]
+        controls = self.controls[row : row + n]
+        refs = self.qvel_at + self.robot.references
+        self.reference_before[row] = self.state[refs]
+        if self.stepped or not self._rolled_out(states, sensors, controls, n):
+            _step_by_hand(model, data, self.state, self.warmstart, controls, states, sensors)
+        self.reference_before[row + 1 : row + n] = states[:-1, refs]
+        self.state[:] = states[-1]
+        self.warmstart[:] = data.qacc_warmstart
+
+    def _rolled_out(self, states: Array, sensors: Array, controls: Array, n: int) -> bool:
+        """One rollout of ``n`` steps; False if MuJoCo warned (a rollout then stops)."""
+        model, data = self.robot.model, self.data
+        warnings = int(data.warning.number.sum())
+        _rollout().rollout(
+            [model], [data], self.state[None], controls[None], nstep=n,
+            initial_warmstart=self.warmstart[None], state=states[None],
+            sensordata=sensors[None], skip_checks=True,
+        )  # fmt: skip
+        return int(data.warning.number.sum()) == warnings
+
+    # -- reading a block -------------------------------------------------------------------
+
+    def _consume(self, block: _Block) -> _End | None:
+        """Meter, checks, samples and recorder over a block; how the run ended, if it did."""
+        s = self.settings
+        torques, velocities = self._delivered(block.rows)
+        drawn, work = self._meter(torques, velocities)
+        dry = np.flatnonzero(work >= s.capacity / s.timestep)
+        rows = int(dry[0]) + 1 if dry.size else block.rows
+        periods = -(-rows // s.control_every)  # the periods that started before the end
+        if periods:
+            self.last_pose = block.poses[periods - 1]
+        if self.recorder is not None:
+            self._record(block, rows, torques, velocities, drawn, work)
+        self._take_samples(block, rows, dry.size > 0)
+        if rows:
+            self.work = float(work[rows - 1])
+            self.v_prev = velocities[rows - 1].copy()
+            self.state[:] = self.states[rows - 1]
+            self.commanded = block.commands[periods - 1]
+        steps = block.first + rows
+        if dry.size:
+            return _End(steps, self.work, True, None)
+        if block.reason is not None:
+            return _End(steps, self.work, False, block.reason)
+        return None
+
+    def _delivered(self, rows: int) -> tuple[Array, Array]:
+        """Each step's delivered torques and end-of-step joint velocities, per joint."""
+        robot, dt = self.robot, self.settings.timestep
+        states = self.states[:rows]
+        velocities = states[:, self.qvel_at + robot.dofs]
+        with np.errstate(all="ignore"):
+            if robot.servo == "position":
+                torques = self.sensors[:rows, : robot.joints] - robot.damping * velocities
+            else:
+                # The tendon's friction is the only force on a reference hinge.
+                change = states[:, self.qvel_at + robot.references] - self.reference_before[:rows]
+                torques = -robot.reference_inertia * change / dt
+        return torques, velocities
+
+    def _meter(self, torques: Array, velocities: Array) -> tuple[Array, Array]:
+        """Each step's work / dt and the running total after it, added in a fixed order
+        (joint by joint, then step by step) so that every path gives the same sums."""
+        rows = len(torques)
+        if self.robot.joints == 0:
+            return np.zeros(rows), np.full(rows, self.work)
+        v_prev = np.vstack([self.v_prev[None], velocities[:-1]])
+        with np.errstate(all="ignore"):  # a blown-up robot overflows; the checks catch it
+            p = torques * (velocities + v_prev)
+        drawn = np.abs(p) if self.settings.power == "absolute" else np.where(p > 0.0, p, 0.0)
+        total = np.zeros(rows)
+        for k in range(drawn.shape[1]):
+            total += drawn[:, k]
+        total *= 0.5
+        return total, np.add.accumulate(np.concatenate(([self.work], total)))[1:]
+
+    def _take_samples(self, block: _Block, rows: int, depleted: bool) -> None:
+        """The core's roll and pitch after every ``sample_every``-th step; the step that
+        ran the battery dry takes none (PyBullet's loop stops before sampling it)."""
+        every = self.settings.sample_every
+        last = rows - 1 if depleted else rows
+        for row in range(every - 1 - block.first % every, last, every):
+            self._sample(self.states[row, self.qpos_at : self.qpos_at + self.robot.model.nq])
+
+    def _sample(self, qpos: Array) -> None:
+        roll, pitch = roll_pitch(qpos[3:7])
+        self.rolls.append(roll)
+        self.pitches.append(pitch)
+
+    def _record(
+        self, block: _Block, rows: int, torques: Array, velocities: Array, drawn: Array, work: Array
+    ) -> None:
+        """Tell the recorder about the block's first ``rows`` steps, as PyBullet's loop does."""
+        recorder, scene, s = self.recorder, self.scene, self.settings
+        assert recorder is not None and scene is not None
+        nq, dt = self.robot.model.nq, s.timestep
+        for row in range(rows):
+            if row % s.control_every == 0:
+                qpos = block.before[row // s.control_every][self.qpos_at : self.qpos_at + nq]
+                scene.show(qpos)
+                used = (self.work if row == 0 else float(work[row - 1])) * dt
+                t = (block.first + row) * dt
+                state = ControlState(
+                    t,
+                    scene.core_pose(),
+                    scene.joint_angles(),
+                    self.power,
+                    max(0.0, s.capacity - used),
+                )
+                recorder.on_control(state, scene)
+            if self.robot.joints:
+                scene.show(self.states[row, self.qpos_at : self.qpos_at + nq])
+                self.power = float(drawn[row])
+                recorder.on_step(
+                    (block.first + row + 1) * dt,
+                    torques[row].tolist(),
+                    velocities[row].tolist(),
+                    self.power * dt,
+                )
+
+
+def _step_by_hand(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    state0: Array,
+    warmstart: Array,
+    controls: Array,
+    states: Array,
+    sensors: Array,
+) -> None:
+    """What a rollout does, one ``mj_step`` at a time (and on through MuJoCo's warnings)."""
+    mujoco.mj_setState(model, data, state0, _STATE)
+    data.qacc_warmstart[:] = warmstart
+    for row, control in enumerate(controls):
+        data.ctrl[:] = control
+        mujoco.mj_step(model, data)
+        mujoco.mj_getState(model, data, states[row], _STATE)
+        sensors[row] = data.sensordata

@@ -1,0 +1,313 @@
+"""A robot's URDF compiled for MuJoCo: a free core, the servo model, the ground.
+
+MuJoCo reads the URDF itself. It would weld the root link to the world, so the core gets a
+free joint; links held by fixed joints are fused into one body per rigid part (PyBullet
+merges them the same way), and the URDF ``effort`` becomes each hinge's force limit.
+
+Servos (``SimSettings.servo``):
+
+- ``velocity``, the original's servo: the hinge is pulled towards a commanded velocity with
+  no more than its effort, like PyBullet's velocity motor (a constraint with a bounded
+  impulse). A clamped velocity actuator cannot do this here: once its force saturates it
+  acts explicitly, and a few grams of servo plate under 0.18 N m gain hundreds of rad/s in
+  one 5 ms step, so it chatters. MuJoCo's dry friction is such a constraint, but it holds a
+  velocity of zero. So each hinge gets a partner: a reference hinge on the world with a
+  large rotor inertia, turning at the commanded velocity (set at every control step), and a
+  tendon ``hinge - reference`` with friction loss equal to the effort. The friction holds
+  the hinge at the reference's velocity unless that takes more than the effort, and the
+  reference, far heavier than anything it drags, keeps its velocity. The torque the servo
+  delivers is the friction force, read back from the reference's change of velocity.
+- ``position`` (revolt 0.1): a motor with back-EMF, joint damping ``effort / velocity``
+  (stall torque = effort at rest, no-load speed = URDF velocity) and a position actuator of
+  gain ``POSITION_BANDWIDTH`` x that damping, clamped to the effort. A position actuator
+  with damping of its own and a force clamp diverges on these light links; joint damping is
+  integrated implicitly. The delivered torque is the actuator force minus the damping
+  torque at the end-of-step velocity (the implicit integrator applies it there).
+
+The integrator is ``implicitfast`` with MuJoCo's default solver (Newton, pyramidal cone):
+the fastest of those tried, and the damping needs the implicit integration.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ElementTree
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from revolt.errors import RevoltError
+from revolt.sim.settings import SimSettings
+
+__all__ = ["POSITION_BANDWIDTH", "REFERENCE_INERTIA", "Robot", "Servo", "compile_robot", "servos"]
+
+Array = npt.NDArray[np.float64]
+Index = npt.NDArray[np.intp]
+
+GRAVITY = -9.81
+#: Position gain of a position servo per unit of its damping (1/s): 20/s tracks the brain's
+#: targets about as closely as PyBullet's position control does.
+POSITION_BANDWIDTH = 20.0
+#: Rotor inertia (kg m^2) of a velocity servo's reference hinge. Dragged by at most the
+#: effort for a control period (0.18 N m x 0.125 s), it slows by 2e-4 rad/s; reading the
+#: friction back from its change of velocity loses about 1e-11 N m to rounding.
+REFERENCE_INERTIA = 100.0
+#: The velocity servo's friction: the stiffest reference MuJoCo allows (a time constant of
+#: two steps) and an impedance near 1, so the hinge is at the commanded velocity within a
+#: step or two (PyBullet's motor within one).
+_FRICTION_IMPEDANCE = (0.99, 0.999, 0.001, 0.5, 2.0)
+#: Collision bits. Robot geoms touch the ground; with self-collision they touch each other
+#: too (MuJoCo skips parent-child pairs: parts joined by a hinge).
+_GROUND_BIT = 1
+_ROBOT_BIT = 2
+
+
+@dataclass(frozen=True)
+class Servo:
+    """A hinge's limits from its URDF ``<limit>``: stall torque (N m), speed (rad/s)."""
+
+    name: str
+    effort: float
+    velocity: float
+
+    @property
+    def damping(self) -> float:
+        """Back-EMF damping of the position servo (N m s/rad): no torque at full speed."""
+        return self.effort / self.velocity
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A robot compiled for MuJoCo and where an episode finds its parts.
+
+    ``angles`` and ``dofs`` index ``qpos`` and ``qvel`` for each hinge in joint order;
+    ``references`` index ``qvel`` for the velocity servos' reference hinges (empty for
+    position servos) and ``reference_inertia`` is their diagonal of the mass matrix;
+    ``damping`` is each hinge's joint damping (zero for velocity servos). ``start`` is the
+    initial ``qpos`` and ``core`` the core's body.
+    """
+
+    model: mujoco.MjModel
+    servo: str
+    angles: Index
+    dofs: Index
+    references: Index
+    reference_inertia: Array
+    damping: Array
+    start: Array
+    core: int
+
+    @property
+    def joints(self) -> int:
+        """Number of hinges."""
+        return len(self.dofs)
+
+    @property
+    def mass(self) -> float:
+        """Total mass of the robot (kg); the reference hinges weigh nothing."""
+        return float(np.sum(self.model.body_mass[self.model.body_rootid == self.core]))
+
+
+def servos(urdf: str) -> list[Servo]:
+    """The revolute joints of ``urdf`` in joint order (``joint0``, ``joint1``, ...)."""
+    try:
+        root = ElementTree.fromstring(urdf)
+    except ElementTree.ParseError as exc:
+        raise RevoltError(f"the robot's URDF is not well-formed XML ({exc})") from None
+    named: dict[int, Servo] = {}
+    for joint in root.iter("joint"):
+        if joint.get("type") != "revolute":
+            continue
+        name = joint.get("name", "")
+        if not (name.startswith("joint") and name[5:].isdigit()):
+            raise RevoltError(f"URDF revolute joint {name!r} is not named jointN")
+        limit = joint.find("limit")
+        effort = float(limit.get("effort", "0")) if limit is not None else 0.0
+        velocity = float(limit.get("velocity", "0")) if limit is not None else 0.0
+        if not (effort > 0.0 and velocity > 0.0):
+            raise RevoltError(f"URDF joint {name!r} needs a positive effort and velocity")
+        named[int(name[5:])] = Servo(name, effort, velocity)
+    if sorted(named) != list(range(len(named))):
+        raise RevoltError(f"URDF revolute joints are not joint0..joint{len(named) - 1}")
+    return [named[k] for k in range(len(named))]
+
+
+def compile_robot(urdf: str, settings: SimSettings, visual: bool = False) -> Robot:
+    """Compile ``urdf`` with a free core, the settings' servos, physics and ground.
+
+    ``visual`` adds what only a picture needs (a light, a checkered ground, a larger
+    offscreen buffer); the bodies, joints and dynamics are the same either way.
+    """
+    hinges = servos(urdf)
+    spec = _spec(urdf)
+    _set_physics(spec, settings)
+    _set_contacts(spec, settings)
+    for index, servo in enumerate(hinges):
+        if settings.servo == "velocity":
+            _add_velocity_servo(spec, index, servo, settings.timestep)
+        else:
+            _add_position_servo(spec, index, servo)
+    if visual:
+        _add_visuals(spec)
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise RevoltError(f"MuJoCo could not compile the robot: {exc}") from None
+    return _robot(model, hinges, settings)
+
+
+def _robot(model: mujoco.MjModel, hinges: list[Servo], settings: SimSettings) -> Robot:
+    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, s.name) for s in hinges]
+    references = []
+    if settings.servo == "velocity":
+        for index in range(len(hinges)):
+            joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"reference{index}")
+            references.append(model.jnt_dofadr[joint])
+    damping = [s.damping if settings.servo == "position" else 0.0 for s in hinges]
+    core = int(model.jnt_bodyid[0])  # the free joint, added first
+    return Robot(
+        model=model,
+        servo=settings.servo,
+        angles=np.array([model.jnt_qposadr[i] for i in ids], dtype=np.intp),
+        dofs=np.array([model.jnt_dofadr[i] for i in ids], dtype=np.intp),
+        references=np.array(references, dtype=np.intp),
+        reference_inertia=_diagonal_inertia(model, references),
+        damping=np.array(damping, dtype=np.float64),
+        start=_start_qpos(model, core, settings.drop_height),
+        core=core,
+    )
+
+
+def _spec(urdf: str) -> mujoco.MjSpec:
+    try:
+        spec = mujoco.MjSpec.from_string(urdf)
+    except ValueError as exc:
+        raise RevoltError(f"MuJoCo could not read the robot's URDF: {exc}") from None
+    core = spec.worldbody.first_body()
+    if core is None:
+        raise RevoltError("the robot's URDF has no links")
+    core.add_freejoint()
+    return spec
+
+
+def _set_physics(spec: mujoco.MjSpec, settings: SimSettings) -> None:
+    """Step, gravity and integrator.
+
+    Auto-reset is off so that a blown-up state stays NaN and the exploit check sees it
+    (MuJoCo would otherwise silently put the robot back at its start).
+    """
+    option = spec.option
+    option.timestep = settings.timestep
+    option.gravity = (0.0, 0.0, GRAVITY)
+    option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    option.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET.value
+
+
+def _set_contacts(spec: mujoco.MjSpec, settings: SimSettings) -> None:
+    """Ground plane and robot geoms with the settings' friction.
+
+    MuJoCo takes the larger of two geoms' coefficients, so a contact has ``friction``
+    itself. Without self-collision robot geoms touch only the ground (revolt 0.1).
+    """
+    friction = settings.friction
+    affinity = _GROUND_BIT | (_ROBOT_BIT if settings.self_collision else 0)
+    for geom in spec.geoms:
+        geom.friction[0] = friction
+        geom.contype = _ROBOT_BIT
+        geom.conaffinity = affinity
+    spec.worldbody.add_geom(
+        name="ground",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=(0.0, 0.0, 1.0),
+        friction=(friction, 0.005, 0.0001),
+        contype=_GROUND_BIT,
+        conaffinity=_ROBOT_BIT,
+        rgba=(0.75, 0.75, 0.75, 1.0),
+    )
+
+
+def _add_velocity_servo(spec: mujoco.MjSpec, index: int, servo: Servo, timestep: float) -> None:
+    """A reference hinge on the world and a friction tendon tying the hinge to it."""
+    # A body with a dof needs some mass; this one has no geoms and sits on its own axis,
+    # so gravity gives it no torque and nothing touches it.
+    body = spec.worldbody.add_body(name=f"reference{index}", mass=1e-6, inertia=(1e-9,) * 3)
+    body.add_joint(
+        name=f"reference{index}",
+        type=mujoco.mjtJoint.mjJNT_HINGE,
+        axis=(0.0, 0.0, 1.0),
+        armature=REFERENCE_INERTIA,
+    )
+    tendon = spec.add_tendon(name=f"servo{index}", frictionloss=servo.effort)
+    tendon.solref_friction = (2.0 * timestep, 1.0)
+    tendon.solimp_friction = _FRICTION_IMPEDANCE
+    tendon.wrap_joint(servo.name, 1.0)
+    tendon.wrap_joint(f"reference{index}", -1.0)
+
+
+def _add_position_servo(spec: mujoco.MjSpec, index: int, servo: Servo) -> None:
+    """Damping on the hinge, a clamped position actuator on it, a force sensor."""
+    spec.joint(servo.name).damping = (servo.damping, 0.0, 0.0)  # linear term only
+    actuator = spec.add_actuator(
+        name=f"servo{index}", target=servo.name, trntype=mujoco.mjtTrn.mjTRN_JOINT
+    )
+    actuator.set_to_position(kp=POSITION_BANDWIDTH * servo.damping)
+    actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    actuator.forcerange = (-servo.effort, servo.effort)
+    spec.add_sensor(
+        name=f"force{index}",
+        type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
+        objtype=mujoco.mjtObj.mjOBJ_ACTUATOR,
+        objname=actuator.name,
+    )
+
+
+def _add_visuals(spec: mujoco.MjSpec) -> None:
+    """A light above, a checkered ground and room for large frames."""
+    spec.visual.global_.offwidth = 1920
+    spec.visual.global_.offheight = 1080
+    spec.worldbody.add_light(pos=(0.0, 0.0, 3.0), dir=(0.0, 0.0, -1.0), diffuse=(0.7,) * 3)
+    spec.add_texture(
+        name="ground",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=(0.8, 0.8, 0.8),
+        rgb2=(0.6, 0.6, 0.6),
+        width=64,
+        height=64,
+    )
+    material = spec.add_material(name="ground", texrepeat=(20.0, 20.0))
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "ground"
+    ground = spec.geom("ground")
+    ground.material = "ground"
+    ground.size = (5.0, 5.0, 1.0)  # the texture needs a finite plane to repeat over
+
+
+def _diagonal_inertia(model: mujoco.MjModel, dofs: list[int]) -> Array:
+    """The mass matrix's diagonal at ``dofs`` (armature and body inertia)."""
+    if not dofs:
+        return np.zeros(0)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    full = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, full)
+    return np.array([full[d, d] for d in dofs], dtype=np.float64)
+
+
+def _start_qpos(model: mujoco.MjModel, core: int, drop_height: float) -> Array:
+    """The initial ``qpos``: core at the origin, lowest robot point at ``drop_height``."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    lowest = math.inf
+    for geom in range(model.ngeom):
+        if model.body_rootid[model.geom_bodyid[geom]] != core:  # the ground
+            continue
+        rotation = data.geom_xmat[geom].reshape(3, 3)
+        centre, half = model.geom_aabb[geom, :3], model.geom_aabb[geom, 3:]
+        z = data.geom_xpos[geom, 2] + rotation[2] @ centre - np.abs(rotation[2]) @ half
+        lowest = min(lowest, float(z))
+    qpos: Array = np.array(model.qpos0, dtype=np.float64)
+    if math.isfinite(lowest):
+        qpos[2] += drop_height - lowest
+    return qpos
