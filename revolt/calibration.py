@@ -3,9 +3,9 @@
 The paper ran robots of maximum size for a full lifetime without a battery limit, saw a mean
 use of about 12 J, and set the capacity to 10 J so that evolution feels the limit. The
 absolute figure depends on the simulator and the servo model, so revolt repeats the
-procedure in PyBullet: sample random genotypes until ``samples`` of them develop to the
-joint limit, simulate each with an effectively unlimited battery, and scale the mean energy
-used by the same ratio (10 / 12).
+procedure in the experiment's engine (each engine gets its own capacity): sample random
+genotypes until ``samples`` of them develop to the joint limit, simulate each with an
+effectively unlimited battery, and scale the mean energy used by the same ratio (10 / 12).
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ class Calibration:
     duration: float
     seed: int
     invalid: int
+    engine: str = "pybullet"
 
     @property
     def mean(self) -> float:
@@ -55,6 +56,7 @@ class Calibration:
 
     def to_dict(self) -> dict[str, object]:
         return {
+            "engine": self.engine,
             "samples": len(self.energies),
             "invalid": self.invalid,
             "duration": self.duration,
@@ -119,4 +121,5 @@ def calibrate(config: ExperimentConfig, samples: int, seed: int, executor: Execu
         duration=config.simulation.duration,
         seed=seed,
         invalid=len(outcomes) - len(valid),
+        engine=config.simulation.engine,
     )

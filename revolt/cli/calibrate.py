@@ -14,6 +14,7 @@ from revolt.cli.options import config_options, workers_option
 from revolt.cli.parsing import flags_for
 from revolt.config import load_config
 from revolt.executors import open_executor
+from revolt.sim import ENGINES
 
 
 @click.command()
@@ -21,6 +22,12 @@ from revolt.executors import open_executor
 @click.option("--experiment", default=None, help="Experiment whose settings to use.")
 @click.option("--samples", type=int, default=20, show_default=True, help="Robots to simulate.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the robots.")
+@click.option(
+    "--engine",
+    type=click.Choice(ENGINES),
+    default=None,
+    help="Physics engine to calibrate (default: the config's simulation.engine).",
+)
 @workers_option
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def calibrate_command(
@@ -29,17 +36,23 @@ def calibrate_command(
     experiment: str | None,
     samples: int,
     seed: int,
+    engine: str | None,
     workers: int | None,
     as_json: bool,
 ) -> None:
     """Measure the energy maximum-size robots use in a full run without a battery limit.
 
     Prints the mean, median and SD of the energy used, and the capacity at the paper's
-    ratio (10 J for a mean use of 12 J).
+    ratio (10 J for a mean use of 12 J). Each engine needs its own capacity: the same
+    robots do different work in PyBullet and in MuJoCo.
 
-    Example: revolt calibrate --config experiments.toml --samples 20
+    Example: revolt calibrate --config experiments.toml --samples 20 --engine mujoco
     """
-    overrides = {"executor": {"workers": workers}} if workers is not None else None
+    overrides: dict[str, object] = {}
+    if workers is not None:
+        overrides["executor.workers"] = workers
+    if engine is not None:
+        overrides["simulation.engine"] = engine
     selected = [experiment] if experiment else None
     config = load_config(config_path, profile, selected, overrides)[0]
     with flags_for({"samples": "--samples"}), open_executor(config.executor) as executor:
@@ -47,7 +60,7 @@ def calibrate_command(
     if as_json:
         click.echo(json.dumps(result.to_dict()))
         return
-    table = Table(title=f"Battery calibration ({config.name}, profile {profile})")
+    table = Table(title=f"Battery calibration ({config.name}, profile {profile}, {result.engine})")
     table.add_column("measure")
     table.add_column("value", justify="right")
     rows = [

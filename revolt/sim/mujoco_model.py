@@ -264,7 +264,9 @@ def _add_position_servo(spec: mujoco.MjSpec, index: int, servo: Servo) -> None:
 
 
 def _add_visuals(spec: mujoco.MjSpec) -> None:
-    """A light above, a checkered ground and room for large frames."""
+    """A light above, a checkered ground, PyBullet's field of view, room for large frames."""
+    spec.compiler.discardvisual = False  # URDF's default would drop the ground's material
+    spec.visual.global_.fovy = 60.0
     spec.visual.global_.offwidth = 1920
     spec.visual.global_.offheight = 1080
     spec.worldbody.add_light(pos=(0.0, 0.0, 3.0), dir=(0.0, 0.0, -1.0), diffuse=(0.7,) * 3)
@@ -278,9 +280,12 @@ def _add_visuals(spec: mujoco.MjSpec) -> None:
         height=64,
     )
     material = spec.add_material(name="ground", texrepeat=(20.0, 20.0))
-    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "ground"
+    textures = list(material.textures)
+    textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "ground"
+    material.textures = textures
     ground = spec.geom("ground")
     ground.material = "ground"
+    ground.rgba = (0.5, 0.5, 0.5, 1.0)  # MuJoCo's default: the material's colours show
     ground.size = (5.0, 5.0, 1.0)  # the texture needs a finite plane to repeat over
 
 
