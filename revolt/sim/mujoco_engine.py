@@ -166,11 +166,16 @@ class _Episode:
         self.warmstart = np.zeros(model.nv)
         self.qpos_at = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME.value)
         self.qvel_at = self.qpos_at + model.nq
+        # Where a state vector holds qpos, qvel, the hinge angles and the references.
+        self.qpos = slice(self.qpos_at, self.qvel_at)
+        self.qvel = slice(self.qvel_at, self.qvel_at + model.nv)
+        self.angles = self.qpos_at + robot.angles
+        self.references = self.qvel_at + robot.references
         rows = PERIODS_PER_BLOCK * s.control_every
         self.states = np.empty((rows, len(self.state)))
         self.sensors = np.empty((rows, model.nsensordata))
         self.controls = np.zeros((rows, model.nu))
-        self.reference_before = np.empty((rows, len(robot.references)))
+        self.reference_before = np.empty((rows, len(robot.references)))  # commands, per period
         self.v_prev = np.zeros(robot.joints)  # joint velocities after the last step
         self.work = 0.0  # J / dt, as PyBullet's loop counts it
         self.power = 0.0  # the last step's work / dt, for the recorder
@@ -201,7 +206,7 @@ class _Episode:
     def _measures(self, end: _End) -> Measures:
         s = self.settings
         reason = end.reason
-        final = self.state[self.qpos_at : self.qpos_at + self.robot.model.nq]
+        final = self.state[self.qpos]
         if reason is None:
             reason, pose = self._check(self.state, self.commanded)
             if reason is None:
@@ -230,12 +235,11 @@ class _Episode:
         Non-finite velocities anywhere, or a non-finite command (MuJoCo drops a NaN
         control where PyBullet's state turns NaN), show the physics broke.
         """
-        s, model = self.settings, self.robot.model
-        qpos = state[self.qpos_at : self.qpos_at + model.nq]
-        qvel = state[self.qvel_at : self.qvel_at + model.nv]
+        s = self.settings
+        qvel = state[self.qvel]
         with np.errstate(all="ignore"):  # a blown-up state may overflow; that is the point
-            joint_values = float(np.sum(qvel)) if commanded else math.nan
-        pose = core_pose(model, self.robot.core, qpos)
+            joint_values = float(qvel.sum()) if commanded else math.nan
+        pose = core_pose(self.robot.model, self.robot.core, state[self.qpos])
         velocity = qvel[:3].tolist()
         return exploit(pose[:3], velocity, joint_values, s.max_core_height, s.max_core_speed), pose
 
@@ -274,34 +278,30 @@ class _Episode:
             self.controls[row : row + n] = wanted
             return
         # The original's servo: a velocity towards the target, held to the next command.
-        angles = self.state[self.qpos_at + robot.angles]
         top = s.servo_speed
-        command = np.clip(s.servo_gain * (wanted - angles), -top, top)
-        self.state[self.qvel_at + robot.references] = command
+        error = s.servo_gain * (wanted - self.state[self.angles])
+        self.state[self.references] = np.minimum(np.maximum(error, -top), top)
 
     def _advance(self, row: int, n: int) -> None:
         """Step ``n`` times from ``self.state``, keeping each state from ``row`` on."""
         model, data = self.robot.model, self.data
         states, sensors = self.states[row : row + n], self.sensors[row : row + n]
         controls = self.controls[row : row + n]
-        refs = self.qvel_at + self.robot.references
-        self.reference_before[row] = self.state[refs]
+        self.reference_before[row] = self.state[self.references]
         if self.stepped or not self._rolled_out(states, sensors, controls, n):
             _step_by_hand(model, data, self.state, self.warmstart, controls, states, sensors)
-        self.reference_before[row + 1 : row + n] = states[:-1, refs]
         self.state[:] = states[-1]
         self.warmstart[:] = data.qacc_warmstart
 
     def _rolled_out(self, states: Array, sensors: Array, controls: Array, n: int) -> bool:
-        """One rollout of ``n`` steps; False if MuJoCo warned (a rollout then stops)."""
-        model, data = self.robot.model, self.data
-        warnings = int(data.warning.number.sum())
+        """One rollout of ``n`` steps; False if MuJoCo warned: a rollout then stops (it
+        clears the warnings when it starts, and the data ends in its last state)."""
         _rollout().rollout(
-            [model], [data], self.state[None], controls[None], nstep=n,
+            [self.robot.model], [self.data], self.state[None], controls[None], nstep=n,
             initial_warmstart=self.warmstart[None], state=states[None],
             sensordata=sensors[None], skip_checks=True,
         )  # fmt: skip
-        return int(data.warning.number.sum()) == warnings
+        return not self.data.warning.number.any()
 
     # -- reading a block -------------------------------------------------------------------
 
@@ -339,9 +339,15 @@ class _Episode:
             if robot.servo == "position":
                 torques = self.sensors[:rows, : robot.joints] - robot.damping * velocities
             else:
-                # The tendon's friction is the only force on a reference hinge.
-                change = states[:, self.qvel_at + robot.references] - self.reference_before[:rows]
-                torques = -robot.reference_inertia * change / dt
+                # The tendon's friction is the only force on a reference hinge; a period's
+                # first step starts from the commanded velocity, the others where the last
+                # step ended.
+                after = states[:, self.references]
+                before = np.empty_like(after)
+                before[1:] = after[:-1]
+                every = self.settings.control_every
+                before[::every] = self.reference_before[:rows:every]
+                torques = -robot.reference_inertia * (after - before) / dt
         return torques, velocities
 
     def _meter(self, torques: Array, velocities: Array) -> tuple[Array, Array]:
@@ -366,7 +372,7 @@ class _Episode:
         every = self.settings.sample_every
         last = rows - 1 if depleted else rows
         for row in range(every - 1 - block.first % every, last, every):
-            self._sample(self.states[row, self.qpos_at : self.qpos_at + self.robot.model.nq])
+            self._sample(self.states[row, self.qpos])
 
     def _sample(self, qpos: Array) -> None:
         roll, pitch = roll_pitch(qpos[3:7])
@@ -379,10 +385,10 @@ class _Episode:
         """Tell the recorder about the block's first ``rows`` steps, as PyBullet's loop does."""
         recorder, scene, s = self.recorder, self.scene, self.settings
         assert recorder is not None and scene is not None
-        nq, dt = self.robot.model.nq, s.timestep
+        dt = s.timestep
         for row in range(rows):
             if row % s.control_every == 0:
-                qpos = block.before[row // s.control_every][self.qpos_at : self.qpos_at + nq]
+                qpos = block.before[row // s.control_every][self.qpos]
                 scene.show(qpos)
                 used = (self.work if row == 0 else float(work[row - 1])) * dt
                 t = (block.first + row) * dt
@@ -395,7 +401,7 @@ class _Episode:
                 )
                 recorder.on_control(state, scene)
             if self.robot.joints:
-                scene.show(self.states[row, self.qpos_at : self.qpos_at + nq])
+                scene.show(self.states[row, self.qpos])
                 self.power = float(drawn[row])
                 recorder.on_step(
                     (block.first + row + 1) * dt,

@@ -203,6 +203,11 @@ def _set_physics(spec: mujoco.MjSpec, settings: SimSettings) -> None:
     option.gravity = (0.0, 0.0, GRAVITY)
     option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     option.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET.value
+    for unused in ("mjDSBL_EQUALITY", "mjDSBL_SPRING"):
+        option.disableflags |= getattr(mujoco.mjtDisableBit, unused).value
+    if settings.servo == "velocity":
+        for unused in ("mjDSBL_ACTUATION", "mjDSBL_DAMPER", "mjDSBL_SENSOR"):
+            option.disableflags |= getattr(mujoco.mjtDisableBit, unused).value
 
 
 def _set_contacts(spec: mujoco.MjSpec, settings: SimSettings) -> None:
