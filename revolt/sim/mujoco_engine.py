@@ -180,7 +180,7 @@ class _Episode:
         self.work = 0.0  # J / dt, as PyBullet's loop counts it
         self.power = 0.0  # the last step's work / dt, for the recorder
         self.commanded = True  # whether the last command was finite
-        self.start = self.last_pose = core_pose(model, robot.core, robot.start)
+        self.start = self.last_pose = core_pose(robot.centre, robot.start)
         self.rolls: list[float] = []
         self.pitches: list[float] = []
         self.scene = MujocoScene(robot, job.urdf, s) if recorder is not None else None
@@ -236,12 +236,11 @@ class _Episode:
         control where PyBullet's state turns NaN), show the physics broke.
         """
         s = self.settings
-        qvel = state[self.qvel]
-        with np.errstate(all="ignore"):  # a blown-up state may overflow; that is the point
-            joint_values = float(qvel.sum()) if commanded else math.nan
-        pose = core_pose(self.robot.model, self.robot.core, state[self.qpos])
-        velocity = qvel[:3].tolist()
-        return exploit(pose[:3], velocity, joint_values, s.max_core_height, s.max_core_speed), pose
+        qvel = state[self.qvel].tolist()
+        joint_values = sum(qvel) if commanded else math.nan  # NaN or inf if any one is
+        pose = core_pose(self.robot.centre, state[self.qpos])
+        reason = exploit(pose[:3], qvel[:3], joint_values, s.max_core_height, s.max_core_speed)
+        return reason, pose
 
     # -- simulating a block ----------------------------------------------------------------
 
@@ -280,28 +279,36 @@ class _Episode:
         # The original's servo: a velocity towards the target, held to the next command.
         top = s.servo_speed
         error = s.servo_gain * (wanted - self.state[self.angles])
-        self.state[self.references] = np.minimum(np.maximum(error, -top), top)
+        command = np.minimum(np.maximum(error, -top), top)
+        self.state[self.references] = command
+        self.reference_before[row] = command
 
     def _advance(self, row: int, n: int) -> None:
         """Step ``n`` times from ``self.state``, keeping each state from ``row`` on."""
-        model, data = self.robot.model, self.data
-        states, sensors = self.states[row : row + n], self.sensors[row : row + n]
+        states = self.states[row : row + n]
+        sensors = self.sensors[row : row + n]
         controls = self.controls[row : row + n]
-        self.reference_before[row] = self.state[self.references]
         if self.stepped or not self._rolled_out(states, sensors, controls, n):
-            _step_by_hand(model, data, self.state, self.warmstart, controls, states, sensors)
+            data = self.data
+            _step_by_hand(
+                self.robot.model, data, self.state, self.warmstart, controls, states, sensors
+            )
         self.state[:] = states[-1]
-        self.warmstart[:] = data.qacc_warmstart
+        self.warmstart[:] = self.data.qacc_warmstart
 
     def _rolled_out(self, states: Array, sensors: Array, controls: Array, n: int) -> bool:
-        """One rollout of ``n`` steps; False if MuJoCo warned: a rollout then stops (it
-        clears the warnings when it starts, and the data ends in its last state)."""
+        """One rollout of ``n`` steps; False if it stopped at one of MuJoCo's warnings.
+
+        A stopped rollout repeats the state it stopped in to the end, so time no longer
+        advances there (a warning raised on the very last step stops nothing).
+        """
         _rollout().rollout(
             [self.robot.model], [self.data], self.state[None], controls[None], nstep=n,
             initial_warmstart=self.warmstart[None], state=states[None],
             sensordata=sensors[None], skip_checks=True,
         )  # fmt: skip
-        return not self.data.warning.number.any()
+        last = states[-2, 0] if n > 1 else self.state[0]
+        return bool(states[-1, 0] > last)
 
     # -- reading a block -------------------------------------------------------------------
 

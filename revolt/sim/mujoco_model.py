@@ -30,7 +30,6 @@ the fastest of those tried, and the damping needs the implicit integration.
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 
@@ -86,7 +85,7 @@ class Robot:
     ``references`` index ``qvel`` for the velocity servos' reference hinges (empty for
     position servos) and ``reference_inertia`` is their diagonal of the mass matrix;
     ``damping`` is each hinge's joint damping (zero for velocity servos). ``start`` is the
-    initial ``qpos`` and ``core`` the core's body.
+    initial ``qpos``, ``core`` the core's body and ``centre`` its centre of mass in its frame.
     """
 
     model: mujoco.MjModel
@@ -98,6 +97,7 @@ class Robot:
     damping: Array
     start: Array
     core: int
+    centre: tuple[float, float, float]
 
     @property
     def joints(self) -> int:
@@ -173,10 +173,12 @@ def _robot(model: mujoco.MjModel, hinges: list[Servo], settings: SimSettings) ->
         angles=np.array([model.jnt_qposadr[i] for i in ids], dtype=np.intp),
         dofs=np.array([model.jnt_dofadr[i] for i in ids], dtype=np.intp),
         references=np.array(references, dtype=np.intp),
-        reference_inertia=_diagonal_inertia(model, references),
+        # A reference hinge's inertia never changes: the diagonal MuJoCo computed at load.
+        reference_inertia=np.array(model.dof_M0[references], dtype=np.float64),
         damping=np.array(damping, dtype=np.float64),
         start=_start_qpos(model, core, settings.drop_height),
         core=core,
+        centre=tuple(float(v) for v in model.body_ipos[core]),  # type: ignore[arg-type]
     )
 
 
@@ -294,30 +296,16 @@ def _add_visuals(spec: mujoco.MjSpec) -> None:
     ground.size = (5.0, 5.0, 1.0)  # the texture needs a finite plane to repeat over
 
 
-def _diagonal_inertia(model: mujoco.MjModel, dofs: list[int]) -> Array:
-    """The mass matrix's diagonal at ``dofs`` (armature and body inertia)."""
-    if not dofs:
-        return np.zeros(0)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    full = np.zeros((model.nv, model.nv))
-    mujoco.mj_fullM(model, data, full)
-    return np.array([full[d, d] for d in dofs], dtype=np.float64)
-
-
 def _start_qpos(model: mujoco.MjModel, core: int, drop_height: float) -> Array:
     """The initial ``qpos``: core at the origin, lowest robot point at ``drop_height``."""
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
-    lowest = math.inf
-    for geom in range(model.ngeom):
-        if model.body_rootid[model.geom_bodyid[geom]] != core:  # the ground
-            continue
-        rotation = data.geom_xmat[geom].reshape(3, 3)
-        centre, half = model.geom_aabb[geom, :3], model.geom_aabb[geom, 3:]
-        z = data.geom_xpos[geom, 2] + rotation[2] @ centre - np.abs(rotation[2]) @ half
-        lowest = min(lowest, float(z))
+    robot = model.body_rootid[model.geom_bodyid] == core  # every geom but the ground
     qpos: Array = np.array(model.qpos0, dtype=np.float64)
-    if math.isfinite(lowest):
-        qpos[2] += drop_height - lowest
+    if not robot.any():
+        return qpos
+    vertical = data.geom_xmat[robot].reshape(-1, 3, 3)[:, 2]  # each box's axes' z parts
+    centre, half = model.geom_aabb[robot, :3], model.geom_aabb[robot, 3:]
+    bottoms = data.geom_xpos[robot, 2] + np.sum(vertical * centre - np.abs(vertical) * half, 1)
+    qpos[2] += drop_height - float(bottoms.min())
     return qpos

@@ -29,18 +29,22 @@ Array = npt.NDArray[np.float64]
 _YAW_TO_AZIMUTH = 90.0
 
 
-def core_pose(model: mujoco.MjModel, core: int, qpos: Array) -> Pose:
+def core_pose(centre: tuple[float, float, float], qpos: Array) -> Pose:
     """The core's pose in ``qpos``: its part's centre of mass and its orientation.
 
     PyBullet reports a base's pose at its centre of mass (the core with the bricks and
     hinge frames fused to it), so MuJoCo's is given the same way, quaternion ``x y z w``.
+    ``centre`` is that centre of mass in the core's frame. Plain floats: this runs at every
+    control step, where numpy's per-call cost would be most of the work.
     """
-    quaternion = qpos[3:7]
-    offset = np.empty(3)
-    mujoco.mju_rotVecQuat(offset, model.body_ipos[core], quaternion)
-    x, y, z = (float(v) for v in qpos[:3] + offset)
-    w, qx, qy, qz = (float(v) for v in quaternion)
-    return (x, y, z, qx, qy, qz, w)
+    x, y, z, w, a, b, c = qpos[:7].tolist()
+    i, j, k = centre
+    # v + 2w (u x v) + 2 u x (u x v), for the unit quaternion (w, u) and v the centre
+    tx, ty, tz = 2.0 * (b * k - c * j), 2.0 * (c * i - a * k), 2.0 * (a * j - b * i)
+    px = i + w * tx + (b * tz - c * ty)
+    py = j + w * ty + (c * tx - a * tz)
+    pz = k + w * tz + (a * ty - b * tx)
+    return (x + px, y + py, z + pz, a, b, c, w)
 
 
 class MujocoScene:
@@ -50,7 +54,6 @@ class MujocoScene:
         self.robot = robot
         self.urdf = urdf
         self.settings = settings
-        self.core = robot.core
         self.qpos: Array = robot.start
         self._picture: _Picture | None = None
 
@@ -59,7 +62,7 @@ class MujocoScene:
         self.qpos = qpos
 
     def core_pose(self) -> Pose:
-        return core_pose(self.robot.model, self.core, self.qpos)
+        return core_pose(self.robot.centre, self.qpos)
 
     def joint_angles(self) -> tuple[float, ...]:
         return tuple(float(v) for v in self.qpos[self.robot.angles])
