@@ -12,8 +12,10 @@ average is printed beside them all the same.
 
 Printed per set of robots: CPU seconds per evaluation on each engine, evaluations per
 CPU-second and their ratio, Spearman rank correlations of speed and energy over the robots
-valid on both engines, the energy ratio (MuJoCo / PyBullet) and how many ran dry. The
-figure (``--out``) has a scatter of speed and one of energy.
+valid on both engines, the energy ratio (MuJoCo / PyBullet) and how many ran dry. With
+``--repeats N`` each robot is timed N times, the engines taking turns, and the least CPU
+time of each counts (and every repetition must give the same bits). The figure
+(``--out``) has a scatter of speed and one of energy.
 
     .venv/bin/python scripts/engines.py --db /tmp/quick.db --random 100 --out docs/engines
 """
@@ -64,8 +66,9 @@ def settings_of(
     for engine in ENGINES:
         config = load_config(config_path, profiles[engine])[0]
         simulation = dataclasses.replace(config.simulation, engine=engine)
-        if capacities[engine] is not None:
-            simulation = dataclasses.replace(simulation, capacity=capacities[engine])
+        capacity = capacities[engine]
+        if capacity is not None:
+            simulation = dataclasses.replace(simulation, capacity=capacity)
         configs[engine] = dataclasses.replace(config, simulation=simulation)
     return configs
 
@@ -88,19 +91,34 @@ def evolved_robots(db: str) -> list[tuple[str, str]]:
 
 
 def compare(
-    name: str, genotype: str, configs: dict[str, ExperimentConfig], evolved: bool, flip: bool
+    name: str,
+    genotype: str,
+    configs: dict[str, ExperimentConfig],
+    evolved: bool,
+    flip: bool,
+    repeats: int = 1,
 ) -> Pair:
-    """Simulate one robot on both engines, ``flip`` deciding which goes first."""
-    measures, cpu = {}, {}
+    """Simulate one robot on both engines, ``flip`` deciding which goes first.
+
+    With ``repeats`` the engines take turns that many times and each keeps its least CPU
+    time: the machine's other work can only add to a time, never take from it. Every
+    repetition must give the same measures.
+    """
+    measures: dict[str, Measures] = {}
+    cpu = {engine: float("inf") for engine in ENGINES}
     joints = 0
-    for engine in reversed(ENGINES) if flip else ENGINES:
-        task = EvalTask.of(configs[engine], genotype)
-        robot = task.develop()
-        joints = robot.body.joints
-        job = task.job(robot)
-        started = time.process_time()
-        measures[engine] = simulate(job)
-        cpu[engine] = time.process_time() - started
+    for turn in range(repeats):
+        order = reversed(ENGINES) if flip ^ (turn % 2 == 1) else ENGINES
+        for engine in order:
+            task = EvalTask.of(configs[engine], genotype)
+            robot = task.develop()
+            joints = robot.body.joints
+            job = task.job(robot)
+            started = time.process_time()
+            result = simulate(job)
+            cpu[engine] = min(cpu[engine], time.process_time() - started)
+            if measures.setdefault(engine, result) != result:
+                raise SystemExit(f"engines: {name} gave other measures on {engine} the 2nd time")
     return Pair(name, evolved, joints, measures, cpu, os.getloadavg()[0])
 
 
@@ -124,7 +142,9 @@ def summary(label: str, pairs: list[Pair]) -> None:
         f"  per-robot CPU ratio: min {ratios[0]:.1f}, median {statistics.median(ratios):.1f}, "
         f"max {ratios[-1]:.1f}; load average {min(loads):.2f}-{max(loads):.2f}"
     )
-    refused = sum(not p.measures["pybullet"].valid and not p.measures["mujoco"].valid for p in pairs)
+    refused = sum(
+        not p.measures["pybullet"].valid and not p.measures["mujoco"].valid for p in pairs
+    )
     one_sided = len(pairs) - n - refused
     print(f"  invalid on both engines {refused} (refused at birth), on one only {one_sided}")
     if n < 3:
@@ -188,6 +208,7 @@ def main() -> None:
     parser.add_argument("--db", help="revolt database to take evolved robots from")
     parser.add_argument("--random", type=int, default=100, help="random robots")
     parser.add_argument("--seed", type=int, default=2021, help="seed of the random robots")
+    parser.add_argument("--repeats", type=int, default=1, help="timings per robot (least)")
     parser.add_argument("--out", type=Path, help="folder for the figure engines.png")
     args = parser.parse_args()
     profiles = {"pybullet": args.profile, "mujoco": args.mujoco_profile}
@@ -204,11 +225,12 @@ def main() -> None:
         f"load average {os.getloadavg()}"
     )
     pairs = [
-        compare(name, genotype, configs, evolved, flip=k % 2 == 1)
+        compare(name, genotype, configs, evolved, flip=k % 2 == 1, repeats=args.repeats)
         for k, (name, genotype, evolved) in enumerate(robots)
     ]
     summary("random robots", [p for p in pairs if not p.evolved])
     summary("evolved robots", [p for p in pairs if p.evolved])
+    summary("evolved robots with 8-10 joints", [p for p in pairs if p.evolved and p.joints >= 8])
     summary("all robots", pairs)
     if args.out is not None:
         figure(pairs, args.out / "engines.png", {e: used[e].capacity for e in ENGINES})
