@@ -588,3 +588,17 @@ def test_calibrate_takes_the_engine_from_the_command_line() -> None:
     assert runs["mujoco"]["energies"] != runs["pybullet"]["energies"]
     bad = CliRunner().invoke(cli, [*args, "--engine", "ode"])
     assert bad.exit_code == 2 and "--engine" in bad.output
+
+
+def test_experiments_has_mujoco_profiles_with_their_own_battery() -> None:
+    from revolt.config import load_config
+
+    bullet = {p: load_config(EXPERIMENTS_TOML, p)[0] for p in ("paper", "quick", "repro")}
+    for profile, same in (("paper", "paper"), ("quick", "quick"), ("repro", "repro")):
+        mujoco_config = load_config(EXPERIMENTS_TOML, f"{profile}-mujoco")[0]
+        reference = bullet[same]
+        assert mujoco_config.simulation.engine == "mujoco"
+        assert reference.simulation.engine == "pybullet"
+        assert mujoco_config.evolution == reference.evolution
+        assert mujoco_config.simulation.duration == reference.simulation.duration
+        assert 0.0 < mujoco_config.simulation.capacity != reference.simulation.capacity
