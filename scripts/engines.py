@@ -142,11 +142,15 @@ def summary(label: str, pairs: list[Pair]) -> None:
         f"  per-robot CPU ratio: min {ratios[0]:.1f}, median {statistics.median(ratios):.1f}, "
         f"max {ratios[-1]:.1f}; load average {min(loads):.2f}-{max(loads):.2f}"
     )
-    refused = sum(
-        not p.measures["pybullet"].valid and not p.measures["mujoco"].valid for p in pairs
-    )
-    one_sided = len(pairs) - n - refused
-    print(f"  invalid on both engines {refused} (refused at birth), on one only {one_sided}")
+    invalid = [p for p in pairs if not p.both_valid()]
+    refused = [p for p in invalid if all("at birth" in str(m.failure) for m in p.measures.values())]
+    print(f"  refused at birth on both engines: {len(refused)}")
+    for p in invalid:
+        if p not in refused:
+            print(
+                f"    {p.name} invalid: "
+                + ", ".join(f"{e} {m.failure}" for e, m in p.measures.items())
+            )
     if n < 3:
         return
     for what in ("speed", "energy"):

@@ -298,10 +298,10 @@ def test_velocity_servos_approach_the_target_as_the_first_order_law_and_pybullet
     targets = np.array([robot.brain.targets(t)[0] for t in times])
     period = settings.control_every * settings.timestep
     law = angles[:-1] + np.clip(0.9 * (targets[:-1] - angles[:-1]), -1.0, 1.0) * period
-    assert np.abs(angles[1:] - law).max() < 2e-3  # the first step's lag, no more
+    assert np.abs(angles[1:] - law).max() < 3e-4  # a step's lag at most
     assert np.abs(angles).max() > 0.4  # it really swings
     bullet, _ = _servo_run(dataclasses.replace(settings, engine="pybullet"))
-    assert np.abs(angles - np.array([c[2][0] for c in bullet.controls])).max() < 1e-3
+    assert np.abs(angles - np.array([c[2][0] for c in bullet.controls])).max() < 5e-4
 
 
 def test_tiny_bounds_flag_exploits_with_worst_objectives() -> None:
