@@ -7,8 +7,9 @@ developed and simulated with the protocol's settings on each engine (``--profile
 PyBullet, ``--mujoco-profile`` for MuJoCo: 60 s, each engine's calibrated capacity), the
 engines interleaved robot by robot, alternating which goes first, so that a change in the
 machine's load hits both alike. Times are CPU seconds of this process
-(``time.process_time``), which other programs on the same cores do not inflate; the load
-average is printed beside them all the same.
+(``time.process_time``), which other programs on the same cores inflate far less than
+wall time (but do: a busy sibling core slows this one); the load average and the CPUs
+other programs kept busy (``ForeignLoad`` of ``scripts/bench.py``) are printed beside them.
 
 Printed per set of robots: CPU seconds per evaluation on each engine, evaluations per
 CPU-second and their ratio, Spearman rank correlations of speed and energy over the robots
@@ -31,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from bench import ForeignLoad  # scripts/bench.py, beside this script
 from scipy.stats import spearmanr
 
 from revolt.config import ExperimentConfig, load_config
@@ -228,10 +230,11 @@ def main() -> None:
         f"{used['pybullet'].capacity:g} J, MuJoCo {used['mujoco'].capacity:g} J; "
         f"load average {os.getloadavg()}"
     )
-    pairs = [
-        compare(name, genotype, configs, evolved, flip=k % 2 == 1, repeats=args.repeats)
-        for k, (name, genotype, evolved) in enumerate(robots)
-    ]
+    with ForeignLoad() as foreign:
+        pairs = [
+            compare(name, genotype, configs, evolved, flip=k % 2 == 1, repeats=args.repeats)
+            for k, (name, genotype, evolved) in enumerate(robots)
+        ]
     summary("random robots", [p for p in pairs if not p.evolved])
     summary("evolved robots", [p for p in pairs if p.evolved])
     summary("evolved robots with 8-10 joints", [p for p in pairs if p.evolved and p.joints >= 8])
@@ -239,6 +242,7 @@ def main() -> None:
     if args.out is not None:
         figure(pairs, args.out / "engines.png", {e: used[e].capacity for e in ENGINES})
     print(f"load average at the end: {os.getloadavg()}")
+    print(f"other programs kept {foreign.cpus:.2f} of {os.cpu_count()} CPUs busy meanwhile")
 
 
 if __name__ == "__main__":

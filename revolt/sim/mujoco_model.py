@@ -25,7 +25,8 @@ Servos (``SimSettings.servo``):
   torque at the end-of-step velocity (the implicit integrator applies it there).
 
 The integrator is ``implicitfast`` with MuJoCo's default solver (Newton, pyramidal cone):
-the fastest of those tried, and the damping needs the implicit integration.
+the fastest of those tried; the position servo's damping needs an implicit integrator,
+and with Euler the velocity servo's friction could not be read back exactly.
 """
 
 from __future__ import annotations
@@ -198,7 +199,10 @@ def _set_physics(spec: mujoco.MjSpec, settings: SimSettings) -> None:
     """Step, gravity and integrator.
 
     Auto-reset is off so that a blown-up state stays NaN and the exploit check sees it
-    (MuJoCo would otherwise silently put the robot back at its start).
+    (MuJoCo would otherwise silently put the robot back at its start). Stages the model
+    has nothing for are switched off, since MuJoCo would still walk through them every
+    step: equality constraints and springs, and for velocity servos actuators, damping
+    and sensors too.
     """
     option = spec.option
     option.timestep = settings.timestep
