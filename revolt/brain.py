@@ -49,11 +49,19 @@ class Brain:
         """Number of joints the brain drives."""
         return len(self.oscillators)
 
-    def outputs(self, t: float) -> npt.NDArray[np.float64]:
-        """Oscillator outputs y(t) in [0, 1], one per joint."""
+    def outputs(self, t: float | npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """Oscillator outputs y(t) in [0, 1], one per joint (a column of times gives a row
+        per time)."""
         y = 0.5 + self._half_amplitude * np.sin(self._angular * t - self._offset)
         return np.clip(y, 0.0, 1.0)
 
     def targets(self, t: float) -> npt.NDArray[np.float64]:
         """Joint target angles in radians at time ``t``, in joint order."""
         return (2.0 * self.outputs(t) - 1.0) * JOINT_LIMIT
+
+    def targets_at(self, times: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """The targets at many times at once, one row per time: the numbers :meth:`targets`
+        gives for each (numpy works element by element), for an engine that wants all of
+        an open-loop brain's targets in advance."""
+        column = np.asarray(times, dtype=np.float64).reshape(-1, 1)
+        return (2.0 * self.outputs(column) - 1.0) * JOINT_LIMIT

@@ -32,7 +32,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from bench import ForeignLoad  # scripts/bench.py, beside this script
 from scipy.stats import spearmanr
 
 from revolt.config import ExperimentConfig, load_config
@@ -222,7 +221,9 @@ def main() -> None:
     configs = settings_of(args.config, profiles, capacities)
     robots = [(n, g, False) for n, g in random_robots(configs["pybullet"], args.random, args.seed)]
     robots += [(n, g, True) for n, g in (evolved_robots(args.db) if args.db else [])]
-    warm_up()
+    warm_up()  # PyBullet is loaded now, without its banner, before bench imports it
+    from bench import ForeignLoad  # scripts/bench.py, beside this script
+
     used = {e: configs[e].simulation for e in ENGINES}
     print(
         f"PyBullet {engine_version('pybullet')}, MuJoCo {engine_version('mujoco')}; "

@@ -87,6 +87,13 @@ def hinge_with_brick() -> tuple[Robot, str]:
     return robot, to_urdf(robot).replace('velocity="5.236"', 'velocity="50"')
 
 
+class Driven:
+    """A brain-shaped stand-in whose targets are any function of time."""
+
+    def __init__(self, targets: Callable[[float], np.ndarray]) -> None:
+        self.targets = targets
+
+
 def run(
     robot: Robot, settings: SimSettings, recorder: Recorder | None = None, stepped: bool = False
 ) -> Measures:
@@ -304,6 +311,17 @@ def test_velocity_servos_approach_the_target_as_the_first_order_law_and_pybullet
     assert np.abs(angles - np.array([c[2][0] for c in bullet.controls])).max() < 5e-4
 
 
+def test_targets_asked_in_advance_are_the_targets_asked_one_at_a_time() -> None:
+    # An open-loop brain's targets are computed for the whole run in one call; anything
+    # else with targets(t) is asked at every control step. Both must be the same run.
+    robot = mover()
+    times = np.arange(0, SHORT.steps, SHORT.control_every) * SHORT.timestep
+    table = robot.brain.targets_at(times)
+    assert all(np.array_equal(table[k], robot.brain.targets(t)) for k, t in enumerate(times))
+    stand_in = Job(to_urdf(robot), Driven(robot.brain.targets), SHORT)  # type: ignore[arg-type]
+    assert simulate_mujoco(stand_in) == run(robot, SHORT)
+
+
 def test_tiny_bounds_flag_exploits_with_worst_objectives() -> None:
     flying = run(mover(), dataclasses.replace(SHORT, max_core_height=0.01))
     assert not flying.valid and "above the ground" in str(flying.failure)
@@ -314,13 +332,6 @@ def test_tiny_bounds_flag_exploits_with_worst_objectives() -> None:
     assert too_fast.energy == SHORT.capacity
     assert 0.0 < too_fast.lifetime < SHORT.duration
     assert too_fast == run(mover(), dataclasses.replace(SHORT, max_core_speed=0.02), stepped=True)
-
-
-class Driven:
-    """A brain-shaped stand-in whose targets are any function of time."""
-
-    def __init__(self, targets: Callable[[float], np.ndarray]) -> None:
-        self.targets = targets
 
 
 @pytest.mark.parametrize("servo", ["velocity", "position"])

@@ -34,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 from mujoco import rollout
 
+from revolt.brain import Brain
 from revolt.errors import RevoltError
 from revolt.measures import Measures, Pose
 from revolt.sim.battery import discharge
@@ -42,6 +43,7 @@ from revolt.sim.measures import balance, exploit, failed, speed_cm_s, speed_seco
 from revolt.sim.mujoco_model import Robot, compile_robot
 from revolt.sim.mujoco_scene import MujocoScene, core_pose
 from revolt.sim.recording import ControlState, Recorder
+from revolt.sim.settings import SimSettings
 
 __all__ = ["MUJOCO", "PERIODS_PER_BLOCK", "MujocoEngine", "roll_pitch", "simulate_mujoco"]
 
@@ -158,6 +160,10 @@ class _Episode:
         s = job.settings
         self.robot, self.settings, self.recorder, self.stepped = robot, s, recorder, stepped
         self.targets = job.brain.targets
+        self.table = _target_table(job.brain, s)
+        if self.table is not None and self.table.targets.shape[1] != robot.joints:
+            given = self.table.targets.shape[1]
+            raise RevoltError(f"brain gave {given} targets for {robot.joints} joints")
         model = robot.model
         self.data = mujoco.MjData(model)
         self.state = np.empty(mujoco.mj_stateSize(model, _STATE))
@@ -269,10 +275,14 @@ class _Episode:
     def _command(self, step: int, row: int, n: int) -> None:
         """Set the servos' command for the period of ``n`` steps starting at ``step``."""
         s, robot = self.settings, self.robot
-        wanted = np.asarray(self.targets(step * s.timestep), dtype=np.float64)
-        if wanted.shape != (robot.joints,):
-            raise RevoltError(f"brain gave {wanted.size} targets for {robot.joints} joints")
-        self.commanded = bool(np.isfinite(wanted).all())
+        if self.table is not None:
+            period = step // s.control_every
+            wanted, self.commanded = self.table.targets[period], bool(self.table.finite[period])
+        else:
+            wanted = np.asarray(self.targets(step * s.timestep), dtype=np.float64)
+            if wanted.shape != (robot.joints,):
+                raise RevoltError(f"brain gave {wanted.size} targets for {robot.joints} joints")
+            self.commanded = bool(np.isfinite(wanted).all())
         if robot.servo == "position":
             self.controls[row : row + n] = wanted
             return
@@ -416,6 +426,27 @@ class _Episode:
                     velocities[row].tolist(),
                     self.power * dt,
                 )
+
+
+@dataclass(frozen=True)
+class _Targets:
+    """An open-loop brain's targets at every control step, and whether each row is finite."""
+
+    targets: Array
+    finite: npt.NDArray[np.bool_]
+
+
+def _target_table(brain: Brain, settings: SimSettings) -> _Targets | None:
+    """All of a brain's targets in one call (a brain is open-loop; one call instead of one
+    a period saves a tenth of the Python per period); None for anything that only answers
+    one time at a time (a test's stand-in), which is then asked at every control step."""
+    if not isinstance(brain, Brain):
+        return None
+    # The same times as a step-by-step loop: the integer step times the time step.
+    times = np.arange(0, settings.steps, settings.control_every) * settings.timestep
+    targets = brain.targets_at(np.asarray(times, dtype=np.float64))
+    finite = np.asarray(np.isfinite(targets).all(axis=1), dtype=np.bool_)
+    return _Targets(targets, finite)
 
 
 def _step_by_hand(

@@ -43,12 +43,12 @@ class SimSettings:
     let them pass through each other.
 
     ``engine`` is the physics engine (:data:`ENGINES`): ``pybullet`` (the default) or
-    ``mujoco`` (the optional ``revolt[mujoco]``, about ten times the throughput; see
-    docs/ENGINES.md). ``solver_iterations`` is PyBullet's ``numSolverIterations`` (its
-    default, 50; 10 runs 30-40% faster but changes the physics); MuJoCo keeps its own
-    solver defaults. ``friction`` is the lateral friction of the ground and of every robot
-    link. The robot starts at the origin, unrotated, with its lowest point
-    ``drop_height`` (m) above the ground; settling counts toward speed.
+    ``mujoco`` (the optional ``revolt[mujoco]``, five to six times the evaluations per
+    CPU-second; see docs/ENGINES.md). ``solver_iterations`` is PyBullet's
+    ``numSolverIterations`` (its default, 50; 10 runs 30-40% faster but changes the
+    physics); MuJoCo keeps its own solver defaults. ``friction`` is the lateral friction of
+    the ground and of every robot link. The robot starts at the origin, unrotated, with its
+    lowest point ``drop_height`` (m) above the ground; settling counts toward speed.
 
     The last two fields are the physical bounds that catch simulator exploits, checked at
     every control step: a core higher than ``max_core_height`` (m) or moving faster than
