@@ -177,7 +177,9 @@ class _Episode:
         self.qvel = slice(self.qvel_at, self.qvel_at + model.nv)
         self.angles = self.qpos_at + robot.angles
         self.references = self.qvel_at + robot.references
-        rows = PERIODS_PER_BLOCK * s.control_every
+        # The settings compute these on every access; the loop asks for them every period.
+        self.steps, self.every = s.steps, s.control_every
+        rows = PERIODS_PER_BLOCK * self.every
         self.states = np.empty((rows, len(self.state)))
         self.sensors = np.empty((rows, model.nsensordata))
         self.controls = np.zeros((rows, model.nu))
@@ -256,16 +258,16 @@ class _Episode:
         Which checks count (and so the last sane pose) is settled by :meth:`_consume`,
         once it is known on which step the run ends.
         """
-        s = self.settings
         block = _Block(first)
-        while len(block.before) < PERIODS_PER_BLOCK and first + block.rows < s.steps:
+        steps, every = self.steps, self.every
+        while len(block.before) < PERIODS_PER_BLOCK and first + block.rows < steps:
             reason, pose = self._check(self.state, self.commanded)
             if reason is not None:
                 block.reason = reason
                 break
             block.before.append(self.state.copy())
             block.poses.append(pose)
-            n = min(s.control_every, s.steps - first - block.rows)
+            n = min(every, steps - first - block.rows)
             self._command(first + block.rows, block.rows, n)
             block.commands.append(self.commanded)
             self._advance(block.rows, n)
@@ -276,7 +278,7 @@ class _Episode:
         """Set the servos' command for the period of ``n`` steps starting at ``step``."""
         s, robot = self.settings, self.robot
         if self.table is not None:
-            period = step // s.control_every
+            period = step // self.every
             wanted, self.commanded = self.table.targets[period], bool(self.table.finite[period])
         else:
             wanted = np.asarray(self.targets(step * s.timestep), dtype=np.float64)
