@@ -114,6 +114,14 @@ def test_the_engine_is_registered_and_versioned() -> None:
     assert simulate(job) == engine.run([job])[0] == run(mover(), SHORT)
 
 
+def test_a_missing_mujoco_is_one_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib.util
+
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *args: None)
+    with pytest.raises(RevoltError, match=r"pip install 'revolt\[mujoco\]'"):
+        get_engine("mujoco")
+
+
 def test_a_moving_robot_gives_plausible_measures() -> None:
     m = run(mover(), SHORT)
     assert m.valid and not m.depleted

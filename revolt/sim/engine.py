@@ -10,6 +10,7 @@ imported lazily: nothing outside ``revolt.sim`` imports a physics library.
 from __future__ import annotations
 
 import importlib.metadata
+import importlib.util
 import os
 import shutil
 import tempfile
@@ -87,6 +88,8 @@ def get_engine(name: str) -> Engine:
 
         return PYBULLET
     if name == "mujoco":
+        if importlib.util.find_spec("mujoco") is None:
+            raise RevoltError("engine 'mujoco' needs MuJoCo: pip install 'revolt[mujoco]'")
         from revolt.sim.mujoco_engine import MUJOCO
 
         return MUJOCO
