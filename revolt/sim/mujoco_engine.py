@@ -23,7 +23,6 @@ scene that shows the state of the step being reported).
 
 from __future__ import annotations
 
-import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -54,19 +53,6 @@ Array = npt.NDArray[np.float64]
 PERIODS_PER_BLOCK = 8
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
-
-_log = logging.getLogger(__name__)
-
-
-def _quiet_warnings() -> None:
-    """Send MuJoCo's warnings to the log instead of stdout and a MUJOCO_LOG.TXT file in
-    the working directory: an unstable robot is an expected outcome (the exploit check
-    marks it invalid), not news. A handler someone else installed is kept."""
-    if mujoco.get_mju_user_warning() is None:
-        mujoco.set_mju_user_warning(lambda message: _log.debug("MuJoCo: %s", message))
-
-
-_quiet_warnings()
 
 _roller: Any = None
 

@@ -31,6 +31,7 @@ and with Euler the velocity servo's friction could not be read back exactly.
 
 from __future__ import annotations
 
+import logging
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 
@@ -58,6 +59,19 @@ REFERENCE_INERTIA = 100.0
 #: two steps) and an impedance near 1, so the hinge is at the commanded velocity within a
 #: step or two (PyBullet's motor within one).
 _FRICTION_IMPEDANCE = (0.99, 0.999, 0.001, 0.5, 2.0)
+_log = logging.getLogger(__name__)
+
+
+def _quiet_warnings() -> None:
+    """Send MuJoCo's warnings to the log instead of stdout and a MUJOCO_LOG.TXT file in
+    the working directory: an unstable robot is an expected outcome (the exploit check
+    marks it invalid), not news. A handler someone else installed is kept."""
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(lambda message: _log.debug("MuJoCo: %s", message))
+
+
+_quiet_warnings()  # every MuJoCo module of revolt imports this one
+
 #: Collision bits. Robot geoms touch the ground; with self-collision they touch each other
 #: too (MuJoCo skips parent-child pairs: parts joined by a hinge).
 _GROUND_BIT = 1
