@@ -1,15 +1,21 @@
-"""Shared fixtures: fresh database paths and databases filled through the store's API."""
+"""Shared fixtures: fresh database paths, databases filled through the store's API, and
+one real tiny evolution that every test reading an evolved database shares."""
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+import sqlite3
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import closing
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
 from revolt.body import BodyLimits, descriptors, develop
+from revolt.cli import cli
 from revolt.config import ExperimentConfig, load_config
 from revolt.genotype import GenotypeSettings, random_genotype, to_json
 from revolt.measures import Measures
@@ -131,3 +137,53 @@ def fill_run() -> Callable[..., list[list[str]]]:
 def tiny_config() -> Callable[..., ExperimentConfig]:
     """``tiny_config(name, stored_as=None)``: an experiment's config under ``tiny``."""
     return _tiny_config
+
+
+@dataclass(frozen=True)
+class Evolution:
+    """A finished `revolt evolve` run: its database and what the command printed."""
+
+    db: Path
+    output: str
+
+
+#: The command of the shared evolution: both experiments under ``tiny`` (one repetition,
+#: mu = lam = 4, generations 0..2, 2 s runs), evaluated in the driver process. The pool
+#: gives the same results (tests/test_cli_evolve.py compares a pool run with it).
+TINY_EVOLVE = ["evolve", "--config", str(EXPERIMENTS_TOML), "--profile", "tiny", "--quiet"]
+
+
+def _dump(db: Path) -> list[str]:
+    with closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True)) as connection:
+        return list(connection.iterdump())
+
+
+@pytest.fixture(scope="session")
+def tiny_evolution(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Evolution]:
+    """One real tiny evolution for the whole test run, built by `revolt evolve`.
+
+    Tests only read it; one that writes must work on :func:`tiny_evolved_copy`. The
+    teardown checks that nobody changed it.
+    """
+    db = tmp_path_factory.mktemp("tiny-evolution") / "tiny.db"
+    result = CliRunner().invoke(cli, [*TINY_EVOLVE, "--db", str(db), "--workers", "0"])
+    assert result.exit_code == 0, result.output
+    before = _dump(db)
+    yield Evolution(db, result.output)
+    assert _dump(db) == before, "a test changed the shared tiny evolution; copy it first"
+
+
+@pytest.fixture(scope="session")
+def tiny_evolved_db(tiny_evolution: Evolution) -> Path:
+    """The database of the shared tiny evolution (read it, never write it)."""
+    return tiny_evolution.db
+
+
+@pytest.fixture
+def tiny_evolved_copy(tiny_evolved_db: Path, tmp_path: Path) -> Path:
+    """A private copy of the shared tiny evolution, for a test that writes to it."""
+    copy = tmp_path / "tiny.db"
+    # The backup API copies what is committed, whether or not it still sits in the WAL.
+    with closing(sqlite3.connect(tiny_evolved_db)) as source, closing(sqlite3.connect(copy)) as to:
+        source.backup(to)
+    return copy

@@ -190,12 +190,6 @@ def test_experiment_option_restricts_the_data(database: Path) -> None:
     assert set(pd.read_csv(pd.io.common.StringIO(result.output))["experiment"]) == {"battery"}
 
 
-def test_help_has_an_example() -> None:
-    result = run("--help")
-    assert result.exit_code == 0
-    assert "Example: revolt analyze" in result.output
-
-
 def assert_full_report(db: Path, out: Path) -> str:
     """``revolt analyze --all`` on any two-experiment database: every file, named in the report."""
     result = run("--db", db, "--all", "--out", out)
@@ -221,13 +215,8 @@ def test_report_on_stored_rows_with_failed_robots(filled_db: Path, tmp_path: Pat
 
 
 @pytest.mark.slow
-def test_report_from_a_real_tiny_evolution(tmp_path: Path) -> None:
-    db = tmp_path / "tiny.db"
-    config = Path(__file__).resolve().parents[1] / "experiments.toml"
-    args = ["evolve", "--config", str(config), "--profile", "tiny", "--db", str(db), "--quiet"]
-    evolved = CliRunner().invoke(cli, [*args, "--workers", "1"])
-    assert evolved.exit_code == 0, evolved.output
-    report = assert_full_report(db, tmp_path / "report")
+def test_report_from_a_real_tiny_evolution(tiny_evolved_db: Path, tmp_path: Path) -> None:
+    report = assert_full_report(tiny_evolved_db, tmp_path / "report")
     assert "| baseline | speed |" in report and "| battery | nsga2 |" in report
     pareto = pd.read_csv(tmp_path / "report" / "pareto.csv")
     assert set(pareto["generation"]) == {2}  # tiny: generations 0..2

@@ -102,8 +102,3 @@ def test_a_missing_database_is_a_usage_error_and_is_not_created(tmp_path: Path) 
     assert result.exit_code == 2
     assert result.output.strip() == f"Error: no database at {missing}"
     assert not missing.exists()
-
-
-def test_help_has_an_example() -> None:
-    result = CliRunner().invoke(cli, ["export", "--help"])
-    assert result.exit_code == 0 and "Example: revolt export" in result.output

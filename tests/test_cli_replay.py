@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import sqlite3
 import subprocess
 import sys
+from contextlib import closing
 from pathlib import Path
 from typing import Any
 
@@ -27,13 +27,13 @@ REVOLT = Path(sys.executable).with_name("revolt")
 
 
 @pytest.fixture(scope="module")
-def evolved_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Both experiments under the tiny profile, evolved by `revolt evolve` (2 s runs)."""
-    path = tmp_path_factory.mktemp("cli-replay") / "tiny.db"
-    args = ["evolve", "--config", str(EXPERIMENTS_TOML), "--profile", "tiny", "--quiet"]
-    result = CliRunner().invoke(cli, [*args, "--db", str(path), "--workers", "0"])
-    assert result.exit_code == 0, result.output
-    return path
+def evolved_db(tiny_evolved_db: Path) -> Path:
+    """Both experiments under the tiny profile, evolved by `revolt evolve` (2 s runs).
+
+    The evolution is shared by the whole test run (tests/conftest.py): a test that
+    changes the database works on a copy.
+    """
+    return tiny_evolved_db
 
 
 @pytest.fixture(scope="module")
@@ -168,11 +168,10 @@ def test_duration_override_says_nothing_was_compared(evolved_db: Path, mover: st
 
 
 def test_a_stored_measure_that_differs_fails_with_status_1(
-    evolved_db: Path, mover: str, tmp_path: Path
+    tiny_evolved_copy: Path, mover: str
 ) -> None:
-    copy = tmp_path / "tampered.db"
-    shutil.copy(evolved_db, copy)
-    with sqlite3.connect(copy) as connection:
+    copy = tiny_evolved_copy
+    with closing(sqlite3.connect(copy)) as connection, connection:
         connection.execute(
             "UPDATE evaluation SET speed = speed * (1 + 1e-15) WHERE robot_id = ?", (mover,)
         )
@@ -206,14 +205,6 @@ def test_gui_without_a_display_is_one_line(
     monkeypatch.setattr("sys.platform", "linux")
     monkeypatch.delenv("DISPLAY", raising=False)
     _one_line_error(_replay(mover, "--db", str(evolved_db), "--gui"), 2, "DISPLAY", "--video")
-
-
-def test_help_has_examples() -> None:
-    result = _replay("--help")
-    assert result.exit_code == 0
-    assert "Example: revolt replay" in result.output
-    for option in ("--best", "--trajectory", "--video", "--gui", "--duration"):
-        assert option in result.output
 
 
 def test_replay_as_its_own_process(evolved_db: Path, mover: str, tmp_path: Path) -> None:

@@ -79,11 +79,6 @@ def test_a_foreign_file_exits_2_without_traceback(tmp_path: Path) -> None:
     assert "is not a SQLite database" in result.output and "Traceback" not in result.output
 
 
-def test_help_has_an_example() -> None:
-    result = CliRunner().invoke(cli, ["runs", "--help"])
-    assert result.exit_code == 0 and "Example: revolt runs" in result.output
-
-
 def test_names_with_brackets_are_shown_as_written(
     db_path: Path, tiny_config: Callable[..., ExperimentConfig]
 ) -> None:

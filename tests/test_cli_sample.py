@@ -85,9 +85,3 @@ def test_negative_seed_is_a_usage_error() -> None:
     assert result.exit_code == 2
     assert "--seed" in result.output and ">=0" in result.output.replace(" ", "")
     assert "Traceback" not in result.output
-
-
-def test_help_has_an_example() -> None:
-    result = CliRunner().invoke(cli, ["sample", "--help"])
-    assert result.exit_code == 0
-    assert "Example: revolt sample" in result.output

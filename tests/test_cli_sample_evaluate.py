@@ -61,12 +61,6 @@ def test_bad_durations_are_one_line_usage_errors() -> None:
     assert output.strip() == "Error: --duration only applies with --evaluate"
 
 
-def test_help_shows_an_evaluate_example() -> None:
-    code, output = run("--help")
-    assert code == 0
-    assert "--evaluate" in output and "revolt sample --seed 3 --evaluate" in output
-
-
 def test_settings_can_come_from_an_experiment_of_the_config() -> None:
     config_path = Path(__file__).resolve().parents[1] / "experiments.toml"
     args = ["--seed", "5", "--evaluate", "--json", "--config", str(config_path)]

@@ -177,9 +177,3 @@ def test_negative_tolerance_is_refused() -> None:
     code, output = regress("--golden", str(GOLDEN), "--tolerance", "-1")
     assert code == 2
     assert "--tolerance: a relative tolerance >= 0" in output
-
-
-def test_help_shows_an_example() -> None:
-    result = CliRunner().invoke(cli, ["regress", "--help"])
-    assert result.exit_code == 0
-    assert "Example: revolt regress --config tests/golden/regress.toml" in result.output

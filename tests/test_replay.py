@@ -12,9 +12,7 @@ import numpy as np
 import pandas as pd
 import pybullet as pb
 import pytest
-from click.testing import CliRunner
 
-from revolt.cli import cli
 from revolt.cli.parsing import parse_size, require_display
 from revolt.config import ExperimentConfig, load_config
 from revolt.errors import ConfigError, UsageError
@@ -36,13 +34,12 @@ EXPERIMENTS_TOML = REPO / "experiments.toml"
 
 
 @pytest.fixture(scope="module")
-def evolved_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Both experiments under the tiny profile, evolved by the real driver (2 s runs)."""
-    path = tmp_path_factory.mktemp("replay") / "tiny.db"
-    args = ["evolve", "--config", str(EXPERIMENTS_TOML), "--profile", "tiny"]
-    result = CliRunner().invoke(cli, [*args, "--db", str(path), "--quiet", "--workers", "0"])
-    assert result.exit_code == 0, result.output
-    return path
+def evolved_db(tiny_evolved_db: Path) -> Path:
+    """Both experiments under the tiny profile, evolved by `revolt evolve` (2 s runs).
+
+    The evolution is shared by the whole test run (tests/conftest.py); it is only read.
+    """
+    return tiny_evolved_db
 
 
 @pytest.fixture(scope="module")
