@@ -7,15 +7,19 @@ import os
 import sqlite3
 import subprocess
 import sys
+from collections.abc import Callable
+from contextlib import closing
 from pathlib import Path
 
 import pandas as pd
 import pytest
 from click.testing import CliRunner
+from conftest import Evolution
 from rich.console import Console
 
 from revolt.cli import cli
 from revolt.cli.progress import ProgressDisplay
+from revolt.config import ExperimentConfig
 from revolt.experiment import Progress
 from revolt.store import open_store
 
@@ -34,18 +38,18 @@ def tables(db: Path) -> tuple[pd.DataFrame, pd.DataFrame, list[tuple[str, str]]]
     with open_store(db, create=False) as store:
         export = store.export_frame()
         population = store.population_frame()
-    with sqlite3.connect(db) as connection:
+    with closing(sqlite3.connect(db)) as connection:
         genotypes = connection.execute("SELECT id, genotype FROM robot ORDER BY id").fetchall()
     return export, population, genotypes
 
 
-def test_tiny_profile_through_cli_runner(tmp_path: Path) -> None:
-    db = tmp_path / "r.db"
-    code, output = evolve(db)
-    assert code == 0, output
+def test_tiny_profile_through_cli_runner(tiny_evolution: Evolution) -> None:
+    # The shared evolution is this command: `revolt evolve --profile tiny --quiet`.
+    output = tiny_evolution.output
     assert "baseline rep 0: evaluating the initial population" in output
     assert "baseline rep 0: running generation 2/2" in output
-    with open_store(db, create=False) as store:
+    assert f"Done: baseline, battery stored in {tiny_evolution.db}" in output
+    with open_store(tiny_evolution.db, create=False) as store:
         population = store.population_frame()
         runs = store.runs_overview()
     # tiny: mu = 4, generations 0..2, both experiments, one repetition each
@@ -53,54 +57,83 @@ def test_tiny_profile_through_cli_runner(tmp_path: Path) -> None:
     assert set(sizes.index.get_level_values(0)) == {"baseline", "battery"}
     assert list(sizes.loc["battery"].index) == [0, 1, 2]
     assert (sizes == 4).all()
-    assert {run.status for run in runs} == {"finished"}
+    assert [(run.experiment, run.status) for run in runs] == [
+        ("baseline", "finished"),
+        ("battery", "finished"),
+    ]
 
 
-def test_tiny_profile_as_subprocess_and_same_seed_same_tables(tmp_path: Path) -> None:
-    first, second = tmp_path / "a.db", tmp_path / "b.db"
+@pytest.mark.slow
+def test_tiny_profile_as_subprocess_and_same_seed_same_tables(
+    tiny_evolved_db: Path, tmp_path: Path
+) -> None:
+    # A pool of two worker processes gives what the shared in-process evolution stored.
+    db = tmp_path / "pool.db"
     command = [sys.executable, "-m", "revolt", "evolve", "--config", str(CONFIG)]
     command += ["--profile", "tiny", "--quiet", "--workers", "2"]
-    done = subprocess.run([*command, "--db", str(first)], capture_output=True, text=True)
+    done = subprocess.run([*command, "--db", str(db)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "Done: baseline, battery" in done.stdout
-    code, output = evolve(second, "--workers", "1")
-    assert code == 0, output
-    a, b = tables(first), tables(second)
+    a, b = tables(db), tables(tiny_evolved_db)
     pd.testing.assert_frame_equal(a[0], b[0])
     pd.testing.assert_frame_equal(a[1], b[1])
     assert a[2] == b[2]
 
 
-def test_another_seed_gives_other_robots(tmp_path: Path) -> None:
-    assert evolve(tmp_path / "a.db", "--experiment", "baseline")[0] == 0
-    assert evolve(tmp_path / "b.db", "--experiment", "baseline", "--seed", "7")[0] == 0
-    assert tables(tmp_path / "a.db")[2] != tables(tmp_path / "b.db")[2]
+def test_another_seed_gives_other_robots(tiny_evolved_db: Path, tmp_path: Path) -> None:
+    db = tmp_path / "seed7.db"
+    code, output = evolve(db, "--experiment", "baseline", "--seed", "7", "--workers", "0")
+    assert code == 0, output
+    reference = [row for row in tables(tiny_evolved_db)[2] if row[0].startswith("baseline-")]
+    other = tables(db)[2]
+    # The same robot ids (where each was born), other genotypes.
+    assert [row[0] for row in other] == [row[0] for row in reference]
+    assert other != reference
 
 
-def test_existing_experiment_needs_resume(tmp_path: Path) -> None:
-    db = tmp_path / "r.db"
-    assert evolve(db, "--experiment", "baseline")[0] == 0
-    before = tables(db)
-    code, output = evolve(db, "--experiment", "baseline")
+def test_existing_experiment_needs_resume(
+    db_path: Path, tiny_config: Callable[..., ExperimentConfig]
+) -> None:
+    with open_store(db_path) as store:
+        experiment = store.create_experiment(tiny_config("baseline"))
+    code, output = evolve(db_path, "--experiment", "baseline")
     assert code == 2
     assert "'baseline' already exists" in output and "--resume" in output
     assert "Traceback" not in output
-    # a finished run resumes to nothing new
-    code, output = evolve(db, "--experiment", "baseline", "--resume")
+    with open_store(db_path, create=False) as store:
+        assert store.runs(experiment) == []
+
+
+def test_a_finished_run_resumes_to_nothing_new(tiny_evolved_copy: Path) -> None:
+    before = tables(tiny_evolved_copy)
+    code, output = evolve(tiny_evolved_copy, "--experiment", "baseline", "--resume")
     assert code == 0, output
     assert "baseline rep 0: already finished (2 generations)" in output
-    after = tables(db)
+    after = tables(tiny_evolved_copy)
     pd.testing.assert_frame_equal(before[0], after[0])
+    pd.testing.assert_frame_equal(before[1], after[1])
+    assert before[2] == after[2]
 
 
-def test_resume_with_another_config_is_refused(tmp_path: Path) -> None:
-    db = tmp_path / "r.db"
-    assert evolve(db, "--experiment", "battery")[0] == 0
-    code, output = evolve(db, "--experiment", "battery", "--resume", "--seed", "99")
+def test_resume_with_another_config_is_refused(
+    db_path: Path, tiny_config: Callable[..., ExperimentConfig]
+) -> None:
+    with open_store(db_path) as store:
+        experiment = store.create_experiment(tiny_config("battery"))
+    code, output = evolve(db_path, "--experiment", "battery", "--resume", "--seed", "99")
     assert code == 2
     assert "seed" in output and "differs from the stored experiment" in output
-    # the executor does not change results, so another worker count is fine
-    assert evolve(db, "--experiment", "battery", "--resume", "--workers", "1")[0] == 0
+    with open_store(db_path, create=False) as store:
+        assert store.runs(experiment) == []
+
+
+def test_resume_on_another_number_of_workers_is_allowed(tiny_evolved_copy: Path) -> None:
+    # The executor does not change results, so it is not part of the stored config.
+    code, output = evolve(
+        tiny_evolved_copy, "--experiment", "battery", "--resume", "--workers", "1"
+    )
+    assert code == 0, output
+    assert "battery rep 0: already finished (2 generations)" in output
 
 
 def test_foreign_or_corrupt_database_is_left_untouched(tmp_path: Path) -> None:
