@@ -8,12 +8,15 @@ import sqlite3
 import subprocess
 import sys
 import time
+from contextlib import closing
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from click.testing import CliRunner
 
+from revolt.cli import cli
 from revolt.store import open_store
 
 REPO = Path(__file__).resolve().parents[1]
@@ -30,18 +33,21 @@ def config(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
+def evolve_args(config: Path, db: Path, *extra: str) -> list[str]:
+    return ["evolve", "--config", str(config), "--profile", "tiny", "--db", str(db), *extra]
+
+
 def command(config: Path, db: Path, *extra: str) -> list[str]:
-    return [
-        sys.executable, "-m", "revolt", "evolve", "--config", str(config),
-        "--profile", "tiny", "--db", str(db), "--quiet", "--workers", "2", *extra,
-    ]  # fmt: skip
+    """The driver as its own process, evaluating on a pool of two workers."""
+    args = evolve_args(config, db, "--quiet", "--workers", "2", *extra)
+    return [sys.executable, "-m", "revolt", *args]
 
 
 def committed_generations(db: Path) -> int:
     if not db.exists():
         return 0
     try:
-        with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as connection:
+        with closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True)) as connection:
             return int(connection.execute("SELECT count(*) FROM generation").fetchone()[0])
     except sqlite3.Error:
         return 0
@@ -50,7 +56,7 @@ def committed_generations(db: Path) -> int:
 def snapshot(db: Path) -> tuple[pd.DataFrame, pd.DataFrame, list[tuple[object, ...]]]:
     with open_store(db, create=False) as store:
         export, population = store.export_frame(), store.population_frame()
-    with sqlite3.connect(db) as connection:
+    with closing(sqlite3.connect(db)) as connection:
         robots = connection.execute(
             "SELECT id, genotype, parents, born FROM robot ORDER BY id"
         ).fetchall()
@@ -59,8 +65,10 @@ def snapshot(db: Path) -> tuple[pd.DataFrame, pd.DataFrame, list[tuple[object, .
 
 @pytest.fixture(scope="module")
 def uninterrupted(config: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The reference: the same command never interrupted (in this process, no pool)."""
     db = tmp_path_factory.mktemp("ref") / "ref.db"
-    subprocess.run(command(config, db), check=True, capture_output=True)
+    result = CliRunner().invoke(cli, evolve_args(config, db, "--quiet", "--workers", "0"))
+    assert result.exit_code == 0, result.output
     return db
 
 
@@ -72,6 +80,23 @@ def assert_same_run(db: Path, reference: Path) -> None:
     assert got[0]["robot_id"].is_unique
 
 
+def assert_start_of_run(db: Path, reference: Path) -> None:
+    """What a killed run left behind is exactly the start of the uninterrupted run."""
+    if committed_generations(db) == 0:
+        return
+    got, want = snapshot(db), snapshot(reference)
+    robots = want[0]["robot_id"].isin(got[0]["robot_id"])
+    pd.testing.assert_frame_equal(
+        got[0].reset_index(drop=True), want[0][robots].reset_index(drop=True)
+    )
+    keys = ["experiment", "repetition", "generation"]
+    stored = want[1].set_index(keys).index.isin(got[1].set_index(keys).index)
+    pd.testing.assert_frame_equal(
+        got[1].reset_index(drop=True), want[1][stored].reset_index(drop=True)
+    )
+    assert set(got[2]) <= set(want[2])
+
+
 def wait_for(db: Path, generations: int, process: subprocess.Popen[bytes]) -> None:
     deadline = time.monotonic() + 120
     while committed_generations(db) < generations and process.poll() is None:
@@ -81,27 +106,39 @@ def wait_for(db: Path, generations: int, process: subprocess.Popen[bytes]) -> No
 
 # 14 generations in all (7 per experiment); kill points before, between and after commits,
 # the last ones drawn from a seeded Generator so the "random moment" is reproducible.
-KILL_AFTER = [0, 1, 7, *np.random.default_rng(5).integers(2, 14, size=2).tolist()]
+KILL_AFTER = sorted({0, 1, 7, *np.random.default_rng(5).integers(2, 14, size=2).tolist()})
 
 
-@pytest.mark.parametrize("after", KILL_AFTER)
+@pytest.mark.slow
 def test_sigkill_then_resume_equals_uninterrupted(
-    config: Path, uninterrupted: Path, tmp_path: Path, after: int
+    config: Path, uninterrupted: Path, tmp_path: Path
 ) -> None:
+    """One run, killed at every kill point in turn and resumed each time.
+
+    Each resume starts from what the previous kill left behind, so one run covers every
+    kill point: before anything is stored, after the first commit, between the
+    experiments and at the drawn moments.
+    """
     db = tmp_path / "killed.db"
-    process = subprocess.Popen(
-        command(config, db), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
-    )
-    wait_for(db, after, process)
-    # land the kill at a varying moment inside the next generation's evaluations
-    time.sleep(float(np.random.default_rng(after).uniform(0.0, 0.3)))
-    process.kill()
-    process.wait()
+    for number, after in enumerate(KILL_AFTER):
+        resume = ["--resume"] if number else []
+        process = subprocess.Popen(
+            command(config, db, *resume), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+        )
+        wait_for(db, after, process)
+        # land the kill at a varying moment inside the next generation's evaluations
+        time.sleep(float(np.random.default_rng(after).uniform(0.0, 0.3)))
+        if process.poll() is None:
+            process.kill()
+        _, stderr = process.communicate()
+        assert process.returncode in (0, -signal.SIGKILL), (after, stderr)
+        assert_start_of_run(db, uninterrupted)
     done = subprocess.run(command(config, db, "--resume"), capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert_same_run(db, uninterrupted)
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_cleanly_and_resumes(
     config: Path, uninterrupted: Path, tmp_path: Path
 ) -> None:
