@@ -76,39 +76,43 @@ def evolve(db: Path, *extra: str) -> None:
     assert result.exit_code == 0, result.output
 
 
-def tables(db: Path) -> list[pd.DataFrame]:
-    """Everything a run stores, minus the timing columns."""
+def tables(db: Path, *experiments: str) -> list[pd.DataFrame]:
+    """Everything a run stores (of some experiments, or all), minus the timing columns."""
+    chosen = list(experiments) or None
     with open_store(db, create=False) as store:
-        generations = store.generation_frame().drop(columns=["wall_time"])
-        return [store.export_frame(), store.population_frame(), generations]
+        generations = store.generation_frame(chosen).drop(columns=["wall_time"])
+        return [store.export_frame(chosen), store.population_frame(chosen), generations]
 
 
-def test_tiny_profile_on_ray_equals_the_pool(ray_cluster: None, tmp_path: Path) -> None:
-    evolve(tmp_path / "pool.db", "--executor", "pool", "--workers", "2")
+@pytest.mark.slow
+def test_tiny_profile_on_ray_equals_the_pool(
+    ray_cluster: None, tiny_evolved_db: Path, tmp_path: Path
+) -> None:
+    # The shared tiny evolution ran in process; the pool gives the same (test_cli_evolve).
     evolve(tmp_path / "ray.db", "--executor", "ray", "--workers", "2")
-    pool, on_ray = tables(tmp_path / "pool.db"), tables(tmp_path / "ray.db")
-    assert len(pool[0]) == 2 * (4 + 2 * 4)  # two experiments, mu + generations * lam robots
-    assert pool[0]["valid"].any()
-    for expected, got in zip(pool, on_ray, strict=True):
+    local, on_ray = tables(tiny_evolved_db), tables(tmp_path / "ray.db")
+    assert len(local[0]) == 2 * (4 + 2 * 4)  # two experiments, mu + generations * lam robots
+    assert local[0]["valid"].any()
+    for expected, got in zip(local, on_ray, strict=True):
         pd.testing.assert_frame_equal(got, expected)
 
 
-def test_a_driver_process_starts_and_stops_its_own_local_cluster(tmp_path: Path) -> None:
+@pytest.mark.slow
+def test_a_driver_process_starts_and_stops_its_own_local_cluster(
+    tiny_evolved_db: Path, tmp_path: Path
+) -> None:
     """Without --address, a driver starts a private cluster (even beside the session's)."""
     command = [sys.executable, "-m", "revolt", "evolve", "--config", str(CONFIG)]
     command += ["--profile", "tiny", "--experiment", "battery", "--quiet"]
-    for kind in ("pool", "ray"):
-        db = tmp_path / f"{kind}.db"
-        done = subprocess.run(
-            [*command, "--executor", kind, "--workers", "2", "--db", str(db)],
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert done.returncode == 0, done.stdout + done.stderr
-    for expected, got in zip(
-        tables(tmp_path / "pool.db"), tables(tmp_path / "ray.db"), strict=True
-    ):
+    db = tmp_path / "ray.db"
+    done = subprocess.run(
+        [*command, "--executor", "ray", "--workers", "2", "--db", str(db)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    for expected, got in zip(tables(tiny_evolved_db, "battery"), tables(db), strict=True):
         pd.testing.assert_frame_equal(got, expected)
 
 

@@ -41,7 +41,8 @@ def regress(*args: str) -> tuple[int, str]:
 def evolved(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The regression config evolved into a SQLite file that the test can read."""
     db = tmp_path_factory.mktemp("regress") / "regress.db"
-    configs = load_config(CONFIG)
+    # In this process: where evaluations run never changes results.
+    configs = load_config(CONFIG, overrides={"executor.workers": 0})
     with open_store(db) as store:
         run_experiments(configs, store)
     return db
@@ -54,6 +55,7 @@ def current(evolved: Path) -> Golden:
     return Golden(platform_info(), load_golden(GOLDEN).configs, summaries)
 
 
+@pytest.mark.slow
 def test_committed_golden_file_holds() -> None:
     code, output = regress("--golden", str(GOLDEN))
     assert code == 0, output
@@ -68,7 +70,7 @@ def test_perturbed_golden_file_is_drift(tmp_path: Path) -> None:
     row["speed_median"] = row["speed_median"] * (1 + 1e-12)
     perturbed = tmp_path / "perturbed.json"
     perturbed.write_text(json.dumps(document))
-    code, output = regress("--golden", str(perturbed))
+    code, output = regress("--golden", str(perturbed), "--workers", "0")
     assert code == 1, output
     lines = output.splitlines()
     assert lines[0].startswith("compared 72 values exactly") and lines[0].endswith("1 drifted")
@@ -84,7 +86,7 @@ def test_perturbed_golden_file_is_drift(tmp_path: Path) -> None:
 
 def test_update_writes_a_golden_file_that_matches(tmp_path: Path) -> None:
     written = tmp_path / "new.json"
-    code, output = regress("--golden", str(written), "--update")
+    code, output = regress("--golden", str(written), "--update", "--workers", "0")
     assert code == 0, output
     assert f"wrote {written}: 6 generations" in output
     fresh = load_golden(written)
