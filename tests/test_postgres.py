@@ -7,6 +7,7 @@ fresh database of its own, dropped afterwards.
 
 from __future__ import annotations
 
+import io
 import os
 import subprocess
 import sys
@@ -52,15 +53,20 @@ def pg_url() -> Iterator[str]:
 
 
 def evolve_command(db: str, experiment: str) -> list[str]:
+    # Evaluations run in each driver's own process: what is shared is the database.
     return [
         *(sys.executable, "-m", "revolt", "evolve", "--config", str(CONFIG)),
         *("--profile", "tiny", "--experiment", experiment, "--db", db, "--quiet"),
+        *("--workers", "0"),
     ]
 
 
 @pytest.fixture(scope="module")
-def evolved(pg_url: str, tmp_path_factory: pytest.TempPathFactory) -> tuple[str, Path]:
-    """The tiny profile written by two drivers at once into PostgreSQL, and into SQLite."""
+def evolved(pg_url: str, tiny_evolved_db: Path) -> tuple[str, Path]:
+    """The tiny profile written by two drivers at once into PostgreSQL, and its SQLite twin.
+
+    The twin is the shared tiny evolution of the test run (the same command on SQLite).
+    """
     # Both drivers start on an empty database: the store must serialise creating its tables.
     drivers = [
         subprocess.Popen(
@@ -74,13 +80,7 @@ def evolved(pg_url: str, tmp_path_factory: pytest.TempPathFactory) -> tuple[str,
     for driver in drivers:
         output, _ = driver.communicate(timeout=300)
         assert driver.returncode == 0, output
-    sqlite = tmp_path_factory.mktemp("sqlite") / "tiny.db"
-    result = CliRunner().invoke(
-        cli,
-        ["evolve", "--config", str(CONFIG), "--profile", "tiny", "--db", str(sqlite), "--quiet"],
-    )
-    assert result.exit_code == 0, result.output
-    return pg_url, sqlite
+    return pg_url, tiny_evolved_db
 
 
 def tables(db: str | Path) -> list[pd.DataFrame]:
@@ -102,34 +102,56 @@ def test_two_drivers_at_once_give_the_sqlite_results(evolved: tuple[str, Path]) 
     assert statuses == {("baseline", "finished"), ("battery", "finished")}
 
 
+def untimed(runs_output: str) -> list[list[str]]:
+    """The cells of `revolt runs` without the start and finish times."""
+    header, *rows = (line.split("\t") for line in runs_output.strip().splitlines())
+    keep = [i for i, name in enumerate(header) if name not in ("started", "finished")]
+    assert len(keep) == len(header) - 2, header
+    return [[cells[i] for i in keep] for cells in (header, *rows)]
+
+
 def test_read_commands_and_replay_work_on_postgresql(
     evolved: tuple[str, Path], tmp_path: Path
 ) -> None:
-    pg, _ = evolved
+    # Every read command prints on PostgreSQL exactly what it prints on the SQLite twin.
+    pg, sqlite = evolved
     runner = CliRunner()
-    runs = runner.invoke(cli, ["runs", "--db", pg])
-    assert runs.exit_code == 0, runs.output
-    assert "baseline" in runs.output and "battery" in runs.output
-    out = tmp_path / "robots.csv"
-    export = runner.invoke(cli, ["export", "--db", pg, "--format", "csv", "--out", str(out)])
-    assert export.exit_code == 0, export.output
-    assert len(pd.read_csv(out)) == 24
-    table = runner.invoke(cli, ["analyze", "--db", pg, "--table", "summary", "--format", "csv"])
-    assert table.exit_code == 0, table.output
-    assert "battery" in table.output
-    replay = runner.invoke(cli, ["replay", "--db", pg, "--best", "--experiment", "battery"])
-    assert replay.exit_code == 0, replay.output
-    assert "battery" in replay.output
+
+    def both(*args: str) -> tuple[str, str]:
+        outputs = []
+        for db in (pg, str(sqlite)):
+            result = runner.invoke(cli, [args[0], "--db", db, *args[1:]])
+            assert result.exit_code == 0, result.output
+            outputs.append(result.output)
+        return outputs[0], outputs[1]
+
+    on_pg, on_sqlite = both("runs")
+    assert untimed(on_pg) == untimed(on_sqlite)
+    assert [row[0] for row in untimed(on_pg)[1:]] == ["baseline", "battery"]
+    csv = {}
+    for name, db in (("pg", pg), ("sqlite", str(sqlite))):
+        csv[name] = tmp_path / f"{name}.csv"
+        args = ["export", "--db", db, "--format", "csv", "--out", str(csv[name])]
+        export = runner.invoke(cli, args)
+        assert export.exit_code == 0, export.output
+    assert csv["pg"].read_bytes() == csv["sqlite"].read_bytes()
+    assert len(pd.read_csv(csv["pg"])) == 24
+    on_pg, on_sqlite = both("analyze", "--table", "summary", "--format", "csv")
+    assert on_pg == on_sqlite
+    assert set(pd.read_csv(io.StringIO(on_pg))["experiment"]) == {"baseline", "battery"}
+    on_pg, on_sqlite = both("replay", "--best", "--experiment", "battery")
+    assert on_pg == on_sqlite
+    assert "Replay matches the stored measures exactly." in on_pg
 
 
 def test_resume_on_postgresql_skips_finished_runs(evolved: tuple[str, Path]) -> None:
     pg, _ = evolved
     before = tables(pg)
-    result = CliRunner().invoke(
-        cli,
-        ["evolve", "--config", str(CONFIG), "--profile", "tiny", "--db", pg, "--resume"],
-    )
+    args = ["evolve", "--config", str(CONFIG), "--profile", "tiny", "--db", pg, "--resume"]
+    result = CliRunner().invoke(cli, [*args, "--workers", "0"])
     assert result.exit_code == 0, result.output
+    assert "baseline rep 0: already finished (2 generations)" in result.output
+    assert "battery rep 0: already finished (2 generations)" in result.output
     for expected, got in zip(before, tables(pg), strict=True):
         pd.testing.assert_frame_equal(got, expected)
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable, Iterator
-from typing import Any
 
 import numpy as np
 import pytest
 from sqlalchemy import create_engine, text
 
+from revolt.config import ExperimentConfig
 from revolt.errors import StoreError, UsageError
 from revolt.store import RobotRow, Store, open_store
 from revolt.store.models import Base
@@ -41,7 +41,7 @@ def pg_store() -> Iterator[Store]:
 def test_round_trip_and_rollback_on_postgres(
     pg_store: Store,
     make_rows: Callable[..., list[RobotRow]],
-    tiny_config: Callable[[str], dict[str, Any]],
+    tiny_config: Callable[[str], ExperimentConfig],
 ) -> None:
     experiment = pg_store.create_experiment(tiny_config("battery"), "0.1.0")
     run = pg_store.create_run(experiment, 0, seed=2**63 - 1)
@@ -56,7 +56,7 @@ def test_round_trip_and_rollback_on_postgres(
     assert last is not None and last[0] == 0
     for row, written in zip(last[1], first, strict=True):
         for key in ("speed", "remaining_charge", "energy", "lifetime"):
-            assert row.measures[key].hex() == written.measures[key].hex()
+            assert getattr(row.measures, key).hex() == getattr(written.measures, key).hex()
         assert math.isnan(row.measures.balance) == math.isnan(written.measures.balance)
         assert row.descriptors == written.descriptors
     frame = pg_store.export_frame()
