@@ -43,7 +43,10 @@ def test_runs_lists_every_run_with_status_and_progress(filled_db: Path) -> None:
 
 def test_runs_reads_the_database_from_the_environment(filled_db: Path) -> None:
     result = CliRunner().invoke(cli, ["runs"], env={"REVOLT_DB": str(filled_db)})
-    assert result.exit_code == 0 and "battery" in result.output
+    assert result.exit_code == 0, result.output
+    named = CliRunner().invoke(cli, ["runs", "--db", str(filled_db)])
+    assert result.output == named.output
+    assert len(result.output.splitlines()) == 5  # the header and four runs
 
 
 def test_rich_table_in_a_terminal(filled_db: Path) -> None:
@@ -51,9 +54,14 @@ def test_rich_table_in_a_terminal(filled_db: Path) -> None:
         overview = store.runs_overview()
     out = io.StringIO()
     render_table(overview, Console(file=out, width=160, force_terminal=True, color_system=None))
-    text = out.getvalue()
-    assert "revolt runs" in text and "┃ experiment" in text
-    assert text.count("finished") >= 4 and "2/2" in text
+    lines = out.getvalue().splitlines()
+    assert lines[0].strip() == "revolt runs"
+    # The same cells as the plain output, in the same order.
+    plain = CliRunner().invoke(cli, ["runs", "--db", str(filled_db)]).output
+    expected = [line.split("\t") for line in plain.strip().splitlines()]
+    header = [cell.strip() for cell in lines[2].strip("┃").split("┃")]
+    rows = [[cell.strip() for cell in line.strip("│").split("│")] for line in lines[4:-1]]
+    assert [header, *rows] == expected
 
 
 def test_an_empty_database_says_so(db_path: Path) -> None:
@@ -88,4 +96,7 @@ def test_names_with_brackets_are_shown_as_written(
         overview = store.runs_overview()
     out = io.StringIO()
     render_table(overview, Console(file=out, width=160, force_terminal=True, color_system=None))
-    assert "speed[fast]" in out.getvalue() and "odd[/b]" in out.getvalue()
+    rows = [line.strip("│").split("│") for line in out.getvalue().splitlines()[4:-1]]
+    assert [row[0].strip() for row in rows] == ["odd[/b]", "speed[fast]"]
+    plain = CliRunner().invoke(cli, ["runs", "--db", str(db_path)]).output
+    assert [line.split("\t")[0] for line in plain.splitlines()[1:]] == ["odd[/b]", "speed[fast]"]
