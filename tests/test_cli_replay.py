@@ -207,6 +207,7 @@ def test_gui_without_a_display_is_one_line(
     _one_line_error(_replay(mover, "--db", str(evolved_db), "--gui"), 2, "DISPLAY", "--video")
 
 
+@pytest.mark.slow
 def test_replay_as_its_own_process(evolved_db: Path, mover: str, tmp_path: Path) -> None:
     video = tmp_path / "run.mp4"
     env: dict[str, Any] = {**os.environ}
@@ -230,6 +231,7 @@ def test_replay_as_its_own_process(evolved_db: Path, mover: str, tmp_path: Path)
     assert gui.returncode == 2 and "DISPLAY" in gui.stderr and "Traceback" not in gui.stderr
 
 
+@pytest.mark.slow
 def test_gui_on_a_display_nobody_serves_is_one_line(evolved_db: Path, mover: str) -> None:
     # Without the check, PyBullet's GUI would end the process itself with status 1.
     env: dict[str, Any] = {**os.environ, "DISPLAY": ":987"}

@@ -27,6 +27,7 @@ def legacy_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return target
 
 
+@pytest.mark.slow
 def test_every_robot_of_a_0_1_0_database_replays_bit_for_bit(legacy_copy: Path) -> None:
     with open_store(legacy_copy, create=False) as store:
         ids = store.export_frame()["robot_id"].tolist()

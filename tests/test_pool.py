@@ -124,6 +124,7 @@ def test_a_crash_that_does_not_repeat_is_recovered_by_the_retry(
     assert results == [expected[1], expected[2]]
 
 
+@pytest.mark.slow
 def test_a_hanging_evaluation_times_out_and_the_batch_completes(
     expected: dict[int, Measures],
 ) -> None:

@@ -90,6 +90,7 @@ def tables(db: str | Path) -> list[pd.DataFrame]:
         return [store.export_frame(), store.population_frame(), generations]
 
 
+@pytest.mark.slow
 def test_two_drivers_at_once_give_the_sqlite_results(evolved: tuple[str, Path]) -> None:
     pg, sqlite = evolved
     on_pg, on_sqlite = tables(pg), tables(sqlite)
@@ -110,6 +111,7 @@ def untimed(runs_output: str) -> list[list[str]]:
     return [[cells[i] for i in keep] for cells in (header, *rows)]
 
 
+@pytest.mark.slow
 def test_read_commands_and_replay_work_on_postgresql(
     evolved: tuple[str, Path], tmp_path: Path
 ) -> None:
@@ -144,6 +146,7 @@ def test_read_commands_and_replay_work_on_postgresql(
     assert "Replay matches the stored measures exactly." in on_pg
 
 
+@pytest.mark.slow
 def test_resume_on_postgresql_skips_finished_runs(evolved: tuple[str, Path]) -> None:
     pg, _ = evolved
     before = tables(pg)

@@ -124,6 +124,7 @@ def test_results_come_back_in_input_order(ray_cluster: None) -> None:
     assert ray.is_initialized()  # a cluster the executor joined is left running
 
 
+@pytest.mark.slow
 def test_hang_crash_and_error_become_failed_measures(ray_cluster: None) -> None:
     tasks = [task(1), marked("hang"), marked("crash"), marked("raise"), task(2)]
     # The timeout also covers starting a fresh Ray worker after the crash (imports and

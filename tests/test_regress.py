@@ -63,6 +63,7 @@ def test_committed_golden_file_holds() -> None:
     assert "compared 72 values" in output
 
 
+@pytest.mark.slow
 def test_perturbed_golden_file_is_drift(tmp_path: Path) -> None:
     document = json.loads(GOLDEN.read_text())
     document["platform"] = platform_info()  # same platform: the comparison is exact
@@ -84,6 +85,7 @@ def test_perturbed_golden_file_is_drift(tmp_path: Path) -> None:
     assert len(lines) == 3
 
 
+@pytest.mark.slow
 def test_update_writes_a_golden_file_that_matches(tmp_path: Path) -> None:
     written = tmp_path / "new.json"
     code, output = regress("--golden", str(written), "--update", "--workers", "0")
