@@ -143,9 +143,15 @@ def test_ctrl_c_stops_cleanly_and_resumes(
     config: Path, uninterrupted: Path, tmp_path: Path
 ) -> None:
     db = tmp_path / "interrupted.db"
-    process = subprocess.Popen(
-        command(config, db), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    # Python turns SIGINT into KeyboardInterrupt unless it starts with SIGINT ignored, as
+    # every process of a background job does; the driver must start as a terminal's would.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        process = subprocess.Popen(
+            command(config, db), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+    finally:
+        signal.signal(signal.SIGINT, previous)
     wait_for(db, 3, process)
     os.kill(process.pid, signal.SIGINT)
     _, stderr = process.communicate(timeout=60)
