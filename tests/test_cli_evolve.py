@@ -106,7 +106,8 @@ def test_existing_experiment_needs_resume(
 
 def test_a_finished_run_resumes_to_nothing_new(tiny_evolved_copy: Path) -> None:
     before = tables(tiny_evolved_copy)
-    code, output = evolve(tiny_evolved_copy, "--experiment", "baseline", "--resume")
+    args = ["--experiment", "baseline", "--resume", "--workers", "0"]
+    code, output = evolve(tiny_evolved_copy, *args)
     assert code == 0, output
     assert "baseline rep 0: already finished (2 generations)" in output
     after = tables(tiny_evolved_copy)
