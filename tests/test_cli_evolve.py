@@ -67,10 +67,11 @@ def test_tiny_profile_through_cli_runner(tiny_evolution: Evolution) -> None:
 def test_tiny_profile_as_subprocess_and_same_seed_same_tables(
     tiny_evolved_db: Path, tmp_path: Path
 ) -> None:
-    # A pool of two worker processes gives what the shared in-process evolution stored.
+    # The config's executor (a pool of two worker processes) gives what the shared
+    # evolution stored, whose evaluations ran in the driver process.
     db = tmp_path / "pool.db"
     command = [sys.executable, "-m", "revolt", "evolve", "--config", str(CONFIG)]
-    command += ["--profile", "tiny", "--quiet", "--workers", "2"]
+    command += ["--profile", "tiny", "--quiet"]
     done = subprocess.run([*command, "--db", str(db)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "Done: baseline, battery" in done.stdout
