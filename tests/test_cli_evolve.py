@@ -83,7 +83,8 @@ def test_tiny_profile_as_subprocess_and_same_seed_same_tables(
 
 def test_another_seed_gives_other_robots(tiny_evolved_db: Path, tmp_path: Path) -> None:
     db = tmp_path / "seed7.db"
-    code, output = evolve(db, "--experiment", "baseline", "--seed", "7", "--workers", "0")
+    args = ["--experiment", "baseline", "--seed", "7", "--executor", "pool", "--workers", "0"]
+    code, output = evolve(db, *args)
     assert code == 0, output
     reference = [row for row in tables(tiny_evolved_db)[2] if row[0].startswith("baseline-")]
     other = tables(db)[2]
