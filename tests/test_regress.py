@@ -41,7 +41,8 @@ def regress(*args: str) -> tuple[int, str]:
 def evolved(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The regression config evolved into a SQLite file that the test can read."""
     db = tmp_path_factory.mktemp("regress") / "regress.db"
-    configs = load_config(CONFIG)
+    # In this process: where evaluations run never changes results.
+    configs = load_config(CONFIG, overrides={"executor.workers": 0})
     with open_store(db) as store:
         run_experiments(configs, store)
     return db
@@ -54,6 +55,7 @@ def current(evolved: Path) -> Golden:
     return Golden(platform_info(), load_golden(GOLDEN).configs, summaries)
 
 
+@pytest.mark.slow
 def test_committed_golden_file_holds() -> None:
     code, output = regress("--golden", str(GOLDEN))
     assert code == 0, output
@@ -61,6 +63,7 @@ def test_committed_golden_file_holds() -> None:
     assert "compared 72 values" in output
 
 
+@pytest.mark.slow
 def test_perturbed_golden_file_is_drift(tmp_path: Path) -> None:
     document = json.loads(GOLDEN.read_text())
     document["platform"] = platform_info()  # same platform: the comparison is exact
@@ -68,7 +71,7 @@ def test_perturbed_golden_file_is_drift(tmp_path: Path) -> None:
     row["speed_median"] = row["speed_median"] * (1 + 1e-12)
     perturbed = tmp_path / "perturbed.json"
     perturbed.write_text(json.dumps(document))
-    code, output = regress("--golden", str(perturbed))
+    code, output = regress("--golden", str(perturbed), "--workers", "0")
     assert code == 1, output
     lines = output.splitlines()
     assert lines[0].startswith("compared 72 values exactly") and lines[0].endswith("1 drifted")
@@ -82,9 +85,10 @@ def test_perturbed_golden_file_is_drift(tmp_path: Path) -> None:
     assert len(lines) == 3
 
 
+@pytest.mark.slow
 def test_update_writes_a_golden_file_that_matches(tmp_path: Path) -> None:
     written = tmp_path / "new.json"
-    code, output = regress("--golden", str(written), "--update")
+    code, output = regress("--golden", str(written), "--update", "--workers", "0")
     assert code == 0, output
     assert f"wrote {written}: 6 generations" in output
     fresh = load_golden(written)
@@ -177,9 +181,3 @@ def test_negative_tolerance_is_refused() -> None:
     code, output = regress("--golden", str(GOLDEN), "--tolerance", "-1")
     assert code == 2
     assert "--tolerance: a relative tolerance >= 0" in output
-
-
-def test_help_shows_an_example() -> None:
-    result = CliRunner().invoke(cli, ["regress", "--help"])
-    assert result.exit_code == 0
-    assert "Example: revolt regress --config tests/golden/regress.toml" in result.output

@@ -547,15 +547,25 @@ def _evaluation_column(name: str) -> Any:
     return EvaluationModel.__table__.c[name]
 
 
+#: The key in ``extra`` that lists float measures stored as -0.0 (see _evaluation_values).
+_NEGATIVE_ZERO = "negative_zero"
+
+
 def _evaluation_values(row: RobotRow) -> dict[str, Any]:
     measures = row.measures
     values: dict[str, Any] = {name: float(getattr(measures, name)) for name in FLOAT_MEASURES}
     values.update({name: bool(getattr(measures, name)) for name in FLAG_MEASURES})
+    extra = dict(row.extra)
+    # SQLite keeps an integral REAL as an integer, which has no sign of zero: the measures
+    # that are -0.0 are named beside them, so they read back bit for bit.
+    negative = [name for name, v in values.items() if v == 0.0 and math.copysign(1.0, v) < 0]
+    if negative:
+        extra[_NEGATIVE_ZERO] = negative
     values.update(
         robot_id=row.id,
         failure=None if measures.failure is None else str(measures.failure),
         final_pose=json.dumps(_plain(measures.final_pose)),
-        extra=json.dumps(_plain(row.extra)),
+        extra=json.dumps(_plain(extra)),
     )
     return values
 
@@ -565,6 +575,9 @@ def _robot_row(robot: RobotModel, evaluation: EvaluationModel) -> RobotRow:
     for name in FLOAT_MEASURES:
         stored[name] = _nan_if_none(stored[name])
     stored["final_pose"] = json.loads(stored["final_pose"])
+    extra = json.loads(getattr(evaluation, "extra"))  # noqa: B009 (a derived column)
+    for name in extra.pop(_NEGATIVE_ZERO, []):
+        stored[name] = -0.0
     return RobotRow(
         id=robot.id,
         genotype_json=robot.genotype,
@@ -572,7 +585,7 @@ def _robot_row(robot: RobotModel, evaluation: EvaluationModel) -> RobotRow:
         born=robot.born,
         measures=Measures.from_dict(stored),
         descriptors=json.loads(robot.descriptors),
-        extra=json.loads(getattr(evaluation, "extra")),  # noqa: B009 (a derived column)
+        extra=extra,
     )
 
 
