@@ -15,10 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from revolt.body import Robot
 from revolt.config import ExperimentConfig
 from revolt.errors import ConfigError, RevoltError
 from revolt.executors import EvalTask, Executor, evaluate_tasks
 from revolt.genotype import Genotype, random_genotype, to_json
+from revolt.sim.collisions import first_overlap
 
 PAPER_RATIO = 10.0 / 12.0  # the paper's capacity over the mean use of a maximum-size robot
 UNLIMITED = 1e6  # J: far more than any robot can use in a run, so no run ends early
@@ -79,7 +81,9 @@ def maximum_size_genotypes(
     The limit is the most joints a body can have as the experiment counts them
     (``body.joint_cap``: 9 for the paper's 10 under the original's counting). Among those
     bodies, the ones with the most bricks are preferred: draws continue until enough
-    bodies with the joint limit are found, and then the largest are kept.
+    bodies with the joint limit are found, and then the largest are kept. With
+    self-collision on, bodies whose parts overlap at birth are skipped: they are never
+    simulated, so they use no energy.
     """
     if samples < 1:
         raise ConfigError("samples", f"at least 1 (got {samples})")
@@ -87,8 +91,10 @@ def maximum_size_genotypes(
     wanted = config.body.joint_cap
     for draw in range(max_draws):
         genotype = random_genotype(rng, config.genotype)
-        body = EvalTask.of(config, to_json(genotype)).develop().body
-        if body.joints == wanted:
+        task = EvalTask.of(config, to_json(genotype))
+        robot = task.develop()
+        body = robot.body
+        if body.joints == wanted and not _refused(task, robot):
             found.append((body.bricks, draw, genotype))
         if len(found) >= 4 * samples:
             break
@@ -98,6 +104,11 @@ def maximum_size_genotypes(
         )
     found.sort(key=lambda item: (-item[0], item[1]))
     return [genotype for _, _, genotype in found[:samples]]
+
+
+def _refused(task: EvalTask, robot: Robot) -> bool:
+    """Whether the simulation would discard the body at birth (its parts overlap)."""
+    return task.simulation.self_collision and first_overlap(task.job(robot).urdf) is not None
 
 
 def calibrate(config: ExperimentConfig, samples: int, seed: int, executor: Executor) -> Calibration:

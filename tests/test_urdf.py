@@ -238,7 +238,11 @@ def test_urdf_is_a_pure_function_and_well_formed() -> None:
     links = root.findall("link")
     assert links[0].get("name") == "core"
     colours = {link.get("name"): link.find("visual/material/color") for link in links}
-    assert all(c is not None for c in colours.values())
+    # Every link with a shape is coloured; a hinge's turning link has none (its servo's
+    # boxes hang from it in a link of their own, centred on the servo).
+    shaped = {link.get("name") for link in links if link.find("collision") is not None}
+    assert all(colours[name] is not None for name in shaped)
+    assert all(name in shaped or str(name).startswith("servo") for name in colours)
     core_colour = colours["core"]
     assert core_colour is not None
     red, green, blue, _ = (float(v) for v in (core_colour.get("rgba") or "").split())

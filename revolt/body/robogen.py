@@ -97,7 +97,8 @@ class Link:
 
 
 def links(body: Body) -> list[Link]:
-    """The body's links in module order: one per core, brick and sensor, two per hinge."""
+    """The body's links in module order: one per core, brick and sensor, three per hinge
+    (its frame, the turning link on the hinge axis, and the servo's boxes fixed to it)."""
     core = Link("core", (0.0, 0.0, 0.0), (Box((0.0, 0.0, 0.0), CORE_SIZE, CORE_MASS, "core"),))
     out = [core]
     # For each module: the link its children hang from and the point of its child face.
@@ -110,9 +111,9 @@ def links(body: Body) -> list[Link]:
         face = _face(parent, centre[parent.index], module.direction)
         mount = holder[parent.index]
         if module.kind == HINGE:
-            frame, servo = _hinge(module, face, mount.name, f"joint{joints}")
+            frame, servo, servo_body = _hinge(module, face, mount.name, f"joint{joints}")
             joints += 1
-            out += [frame, servo]
+            out += [frame, servo, servo_body]
             holder[module.index] = servo
             # A hinge's "centre" is its axis point; its child face lies beyond it.
             centre[module.index] = _along(face, module.direction, HINGE_AXIS)
@@ -155,21 +156,23 @@ def _block(module: Module, face: Vec, parent: str) -> Link:
     return Link(f"sensor{module.index}", at, (box,), parent)
 
 
-def _hinge(module: Module, face: Vec, parent: str, joint: str) -> tuple[Link, Link]:
-    """The frame (fixed to the parent) and the servo (turning on the hinge joint)."""
+def _hinge(module: Module, face: Vec, parent: str, joint: str) -> tuple[Link, Link, Link]:
+    """The frame (fixed to the parent), the servo (turning on the hinge joint) and the
+    servo's boxes, fixed to it.
+
+    The turning link sits on the axis (a joint turns about its child link's origin) and
+    holds no mass; the servo's boxes hang from it in a link of their own, centred on the
+    servo box. So every link with mass has its centre at its frame, and an engine that
+    merges fixed links into one body (as the original's SDF does) keeps every module's
+    mass where it is.
+    """
     d = module.direction
     on_edge = module.vertical  # AJ2 is rolled 90 degrees about the limb
     frame_box = Box((0.0, 0.0, 0.0), _turned(module, FRAME_SIZE, on_edge), FRAME_MASS, "frame")
     frame = Link(f"frame{module.index}", _along(face, d, FRAME_CENTRE), (frame_box,), parent)
     axis_at = _along(face, d, HINGE_AXIS)
-    servo_at = SERVO_CENTRE - HINGE_AXIS
-    servo_box = Box(
-        (d[0] * servo_at, d[1] * servo_at, 0.0),
-        _turned(module, SERVO_SIZE, on_edge),
-        SERVO_MASS,
-        "servo",
-    )
-    plate_at = PLATE_CENTRE - HINGE_AXIS
+    servo_box = Box((0.0, 0.0, 0.0), _turned(module, SERVO_SIZE, on_edge), SERVO_MASS, "servo")
+    plate_at = PLATE_CENTRE - SERVO_CENTRE
     # The plate's 1 mm shift is across the limb on a flat hinge and upwards on a rolled one.
     shift = (0.0, 0.0, PLATE_SHIFT) if on_edge else (-d[1] * PLATE_SHIFT, d[0] * PLATE_SHIFT, 0.0)
     plate_box = Box(
@@ -180,5 +183,11 @@ def _hinge(module: Module, face: Vec, parent: str, joint: str) -> tuple[Link, Li
     )
     # AJ1 lifts (axis across the limb, horizontal); AJ2 swings (axis vertical).
     axis = (0.0, 0.0, 1.0) if on_edge else (float(-d[1]), float(d[0]), 0.0)
-    servo = Link(f"servo{module.index}", axis_at, (servo_box, plate_box), frame.name, joint, axis)
-    return frame, servo
+    servo = Link(f"servo{module.index}", axis_at, (), frame.name, joint, axis)
+    servo_body = Link(
+        f"servo{module.index}_body",
+        _along(face, d, SERVO_CENTRE),
+        (servo_box, plate_box),
+        servo.name,
+    )
+    return frame, servo, servo_body

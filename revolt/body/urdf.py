@@ -101,7 +101,10 @@ def _link_of(link: robogen.Link) -> list[str]:
     """A link with the inertia of its boxes' masses (each a solid box) and every box shape."""
     massive = [box for box in link.boxes if box.mass > 0.0]
     mass = sum(box.mass for box in massive)
-    cx, cy, cz = (sum(box.mass * box.offset[k] for box in massive) / mass for k in range(3))
+    if massive:
+        cx, cy, cz = (sum(box.mass * box.offset[k] for box in massive) / mass for k in range(3))
+    else:  # a hinge's turning link: its boxes hang from it in a link of their own
+        cx = cy = cz = 0.0
     centre = (cx, cy, cz)
     inertia = [0.0, 0.0, 0.0]
     for box in massive:
