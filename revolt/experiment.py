@@ -28,6 +28,7 @@ from revolt.evolution import (
 )
 from revolt.executors import EvalTask, Executor, ExecutorSettings, Outcome, evaluate_tasks
 from revolt.executors import open_executor as _open_executor
+from revolt.executors.cache import PhenotypeCache
 from revolt.genotype import Genotype, LSystemVariation, from_json, to_json
 from revolt.store import DEFAULT_STALE_AFTER, Lease, RobotRow, RunRecord, Store, robot_id
 from revolt.versions import platform_info
@@ -45,12 +46,16 @@ class Progress:
     repetition: int
     generation: int  # last committed generation (0 = the initial population)
     generations: int
-    status: str  # "starting", "running", "resumed", "finished", "skipped"
+    status: str  # "waiting", "starting", "running", "resumed", "finished", "skipped"
     evaluations: int = 0  # evaluations done by this process for this run
     evals_per_s: float = 0.0
     best_speed: float | None = None
     hypervolume: float | None = None
     eta_s: float | None = None
+    batch_done: int = 0  # robots of the batch in progress answered so far
+    batch_size: int = 0  # 0: no batch in progress
+    batch_reused: int = 0  # of those, taken from the cache
+    reused: int = 0  # robots reused from the cache by this process for this run
 
 
 ProgressCallback = Callable[[Progress], None]
@@ -80,6 +85,11 @@ def run_experiments(
     report = on_progress or (lambda _p: None)
     check_configs(configs)
     experiment_ids = [_prepare_experiment(store, config, resume) for config in configs]
+    for config in configs:  # the whole plan is on show from the start
+        for repetition in range(config.repetitions):
+            generations = config.evolution.generations
+            report(Progress(config.name, repetition, 0, generations, "waiting"))
+    cache = _cache(store, configs)
     with ExitStack() as stack:
         current: tuple[ExecutorSettings, Executor] | None = None
         for config, experiment_id in zip(configs, experiment_ids, strict=True):
@@ -88,9 +98,27 @@ def run_experiments(
                 current = (config.executor, stack.enter_context(open_executor(config.executor)))
             seeds = repetition_seeds(config.seed, config.repetitions)
             for repetition, seed in enumerate(seeds):
-                _run_repetition(
-                    store, current[1], config, experiment_id, repetition, seed, report, stale_after
-                )
+                where = _Where(store, current[1], cache, stale_after)
+                _run_repetition(where, config, experiment_id, repetition, seed, report)
+
+
+@dataclass(frozen=True)
+class _Where:
+    """Where a run's work goes: the store, the executor, the cache and the lease's limit."""
+
+    store: Store
+    executor: Executor
+    cache: PhenotypeCache | None
+    stale_after: float
+
+
+def _cache(store: Store, configs: Sequence[ExperimentConfig]) -> PhenotypeCache | None:
+    """The drivers's cache, seeded with what the database already simulated (or None)."""
+    if not any(config.executor.cache for config in configs):
+        return None
+    cache = PhenotypeCache()
+    cache.seed(store.known_outcomes())
+    return cache
 
 
 class ExperimentExists(UsageError):
@@ -154,36 +182,34 @@ def _differences(stored: Any, wanted: Any, path: str = "") -> list[str]:
 
 
 def _run_repetition(
-    store: Store,
-    executor: Executor,
+    where: _Where,
     config: ExperimentConfig,
     experiment_id: int,
     repetition: int,
     seed: int,
     report: ProgressCallback,
-    stale_after: float,
 ) -> None:
+    store = where.store
     run = store.find_run(experiment_id, repetition)
     if run is not None and run.status == "finished":
         _skip_finished(store, run, config, report)
         return
     run_id = run.id if run is not None else store.create_run(experiment_id, repetition, seed)
     # The lease comes first: a driver refused here has changed nothing about the run.
-    with store.holding(run_id, stale_after) as lease:
+    with store.holding(run_id, where.stale_after) as lease:
         run = store.find_run(experiment_id, repetition)
         if run is not None and run.status == "finished":  # finished before the lease came
             _skip_finished(store, run, config, report)
             return
         meter = _Meter(config, repetition, report)
-        _evolve_run(store, executor, config, run_id, seed, meter, lease)
+        _evolve_run(where, config, run_id, seed, meter, lease)
     generations = config.evolution.generations
     final = meter.last or Progress(config.name, repetition, generations, generations, "")
     report(dataclasses.replace(final, status="finished", eta_s=0.0))
 
 
 def _evolve_run(
-    store: Store,
-    executor: Executor,
+    where: _Where,
     config: ExperimentConfig,
     run_id: int,
     seed: int,
@@ -191,6 +217,8 @@ def _evolve_run(
     lease: Lease,
 ) -> None:
     """Evolve a run whose lease is held from its last committed generation to the end."""
+    store = where.store
+    cache = where.cache if config.executor.cache else None
     generations, repetition = config.evolution.generations, meter.repetition
     start = _stored_population(store, run_id)
     if start is not None:
@@ -204,7 +232,7 @@ def _evolve_run(
             evolve(
                 config.evolution,
                 LSystemVariation(config.genotype),
-                _evaluate_map(executor, config, meter),
+                _evaluate_map(where.executor, cache, config, meter),
                 seed,
                 on_generation=_committer(store, run_id, meter, lease),
                 start=start,
@@ -283,12 +311,23 @@ def _stored_population(store: Store, run_id: int) -> Population[Genotype, Outcom
 
 
 def _individual(row: RobotRow) -> Robot:
-    outcome = Outcome(row.measures, row.descriptors, float(row.extra.get("cpu_s", 0.0)))
+    extra = row.extra
+    key = extra.get("key")
+    outcome = Outcome(
+        row.measures,
+        row.descriptors,
+        float(extra.get("cpu_s", 0.0)),
+        bool(extra.get("reused", False)),
+        key if isinstance(key, str) else None,
+    )
     return Individual(row.id, from_json(row.genotype_json), row.parents, row.born, outcome)
 
 
 def _row(individual: Robot) -> RobotRow:
     outcome = individual.measures
+    extra: dict[str, Any] = {"cpu_s": outcome.cpu_s, "reused": outcome.reused}
+    if outcome.key is not None:
+        extra["key"] = outcome.key
     return RobotRow(
         id=individual.id,
         genotype_json=to_json(individual.genotype),
@@ -296,25 +335,46 @@ def _row(individual: Robot) -> RobotRow:
         born=individual.born,
         measures=outcome.measures,
         descriptors=dict(outcome.body),
-        extra={"cpu_s": outcome.cpu_s},
+        extra=extra,
     )
 
 
 class _Meter:
     """Counts evaluations and times generations for the progress display."""
 
+    #: Seconds between two reports of a batch's progress (the display redraws 4 times a s).
+    EVERY = 0.25
+
     def __init__(self, config: ExperimentConfig, repetition: int, report: ProgressCallback):
         self.config = config
         self.repetition = repetition
         self.report = report
         self.evaluations = 0
+        self.reused = 0
         self.started = time.perf_counter()
         self.generation_started = self.started
         self.generations_done = 0
         self.last: Progress | None = None
+        self._reported = 0.0
 
-    def counted(self, n: int) -> None:
-        self.evaluations += n
+    def counted(self, outcomes: Sequence[Outcome]) -> None:
+        self.evaluations += len(outcomes)
+        self.reused += sum(1 for outcome in outcomes if outcome.reused)
+
+    def batch(self, done: int, total: int, reused: int) -> None:
+        """Show how far the batch in progress is (at most every :attr:`EVERY` seconds)."""
+        now = time.perf_counter()
+        if done < total and now - self._reported < self.EVERY:
+            return
+        self._reported = now
+        generations = self.config.evolution.generations
+        base = self.last or Progress(self.config.name, self.repetition, 0, generations, "")
+        status = "running" if self.last is not None else "starting"
+        self.report(
+            dataclasses.replace(
+                base, status=status, batch_done=done, batch_size=total, batch_reused=reused
+            )
+        )
 
     def generation_time(self) -> float:
         now = time.perf_counter()
@@ -339,17 +399,18 @@ class _Meter:
             best_speed=best,
             hypervolume=result.hypervolume,
             eta_s=remaining * per_generation,
+            reused=self.reused,
         )
         self.report(self.last)
 
 
 def _evaluate_map(
-    executor: Executor, config: ExperimentConfig, meter: _Meter
+    executor: Executor, cache: PhenotypeCache | None, config: ExperimentConfig, meter: _Meter
 ) -> Callable[[list[Genotype]], list[Outcome]]:
     def evaluate_map(genotypes: list[Genotype]) -> list[Outcome]:
         tasks = [EvalTask.of(config, to_json(g)) for g in genotypes]
-        outcomes = evaluate_tasks(tasks, executor)
-        meter.counted(len(tasks))
+        outcomes = evaluate_tasks(tasks, executor, cache, on_progress=meter.batch)
+        meter.counted(outcomes)
         return outcomes
 
     return evaluate_map
@@ -359,13 +420,19 @@ def _committer(
     store: Store, run_id: int, meter: _Meter, lease: Lease
 ) -> Callable[[GenerationResult[Genotype, Outcome]], None]:
     def commit(result: GenerationResult[Genotype, Outcome]) -> None:
+        born = [individual.measures for individual in result.offspring]
+        # What the generation cost: robots simulated or taken from the cache, CPU seconds.
+        cost = {
+            "reused": float(sum(o.reused for o in born)),
+            "cpu_s": float(sum(o.cpu_s for o in born)),
+        }
         store.save_generation(
             run_id,
             result.generation,
             [_row(individual) for individual in result.offspring],
             [individual.id for individual in result.survivors],
             result.hypervolume,
-            result.stats,
+            {**result.stats, **cost},
             wall_time=meter.generation_time(),
             evaluations=len(result.offspring),
             held=lease,

@@ -228,16 +228,31 @@ def progress(**changes: object) -> Progress:
 def test_plain_lines_when_the_console_is_not_a_terminal() -> None:
     buffer = io.StringIO()
     with ProgressDisplay(Console(file=buffer, width=200), live=True) as display:
-        display(progress())
+        display(progress(status="waiting"))
+        display(progress(evaluations=8, reused=2))
+        # A batch's progress is for the live table only: a log gets a line per generation.
+        display(progress(batch_done=3, batch_size=4, batch_reused=1))
         display(progress(generation=2, status="finished", eta_s=0.0))
     lines = buffer.getvalue().splitlines()
-    assert len(lines) == 2
-    assert lines[0].endswith(
-        "battery rep 0: running generation 1/2, 4.0 evals/s, best speed 1.50 cm/s, "
-        "hypervolume 3.25, eta 1m05s"
+    assert len(lines) == 3
+    assert lines[0].endswith("battery rep 0: waiting (2 generations)")
+    assert lines[1].endswith(
+        "battery rep 0: running generation 1/2, 4.0 evals/s, 25% reused, best speed "
+        "1.50 cm/s, hypervolume 3.25, eta 1m05s"
     )
-    assert "finished generation 2/2" in lines[1]
+    assert "finished generation 2/2" in lines[2]
     assert "\x1b[" not in buffer.getvalue()
+
+
+def test_the_live_table_shows_the_batch_in_progress_and_the_runs_waiting() -> None:
+    buffer = io.StringIO()
+    console = Console(file=buffer, width=200, force_terminal=True, color_system=None)
+    with ProgressDisplay(console, live=True) as display:
+        display(progress(repetition=1, status="waiting"))
+        display(progress(batch_done=3, batch_size=12, batch_reused=2))
+    shown = buffer.getvalue()  # the last drawing, as the display stopped
+    assert "waiting" in shown
+    assert "███░░░░░░░░░ 3/12, 2 reused" in shown
 
 
 def test_names_with_brackets_are_shown_as_written() -> None:

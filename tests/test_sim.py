@@ -13,7 +13,7 @@ import pytest
 from revolt.body import BodySettings, Robot, develop, to_urdf
 from revolt.brain import Brain, Oscillator
 from revolt.errors import RevoltError
-from revolt.executors import EvalTask, Outcome, Simulated, evaluate_tasks
+from revolt.executors import EvalTask, EvaluationPool, Outcome, evaluate_tasks
 from revolt.genotype import (
     Genotype,
     GenotypeSettings,
@@ -76,12 +76,7 @@ def run_urdf(
 
 def evaluate(genotype_json: str) -> Outcome:
     task = EvalTask(genotype_json, GenotypeSettings(), LIMITS, SHORT)
-    return evaluate_tasks([task], _InProcess())[0]
-
-
-class _InProcess:
-    def map(self, jobs: Sequence[Job], on_result: object = None) -> list[Simulated]:
-        return [Simulated(simulate(job)) for job in jobs]
+    return evaluate_tasks([task], EvaluationPool(workers=0))[0]
 
 
 def mover() -> Robot:

@@ -41,6 +41,12 @@ from revolt.store import DEFAULT_STALE_AFTER
 @click.option("--resume", is_flag=True, help="Continue experiments already in the database.")
 @click.option("--quiet", is_flag=True, help="Plain log lines instead of the live display.")
 @click.option(
+    "--no-cache",
+    "no_cache",
+    is_flag=True,
+    help="Simulate every robot, even one whose outcome the database already knows.",
+)
+@click.option(
     "--stale-after",
     type=click.FloatRange(min=0, min_open=True),
     default=DEFAULT_STALE_AFTER,
@@ -59,6 +65,7 @@ def evolve(
     address: str | None,
     resume: bool,
     quiet: bool,
+    no_cache: bool,
     stale_after: float,
 ) -> None:
     """Evolve robots for every selected experiment and repetition.
@@ -76,6 +83,8 @@ def evolve(
     if seed is not None:
         overrides["seed"] = seed
     executor_overrides = {"workers": workers, "kind": executor_kind, "address": address}
+    if no_cache:
+        executor_overrides["cache"] = False
     executor_overrides = {k: v for k, v in executor_overrides.items() if v is not None}
     if executor_overrides:
         overrides["executor"] = executor_overrides

@@ -41,8 +41,30 @@ def _duration(seconds: float | None) -> str:
     return f"{hours}h{minutes:02d}m" if hours else f"{minutes}m{secs:02d}s"
 
 
-def plain_line(p: Progress) -> str:
-    """One log line for a progress report."""
+def _bar(done: int, total: int, width: int = 12) -> str:
+    filled = round(width * done / total) if total else 0
+    return "█" * filled + "░" * (width - filled)
+
+
+def _batch(p: Progress) -> str:
+    """The batch in progress: a bar, robots answered of the batch, how many reused."""
+    if p.batch_size == 0 or p.batch_done >= p.batch_size:
+        return ""
+    reused = f", {p.batch_reused} reused" if p.batch_reused else ""
+    return f"{_bar(p.batch_done, p.batch_size)} {p.batch_done}/{p.batch_size}{reused}"
+
+
+def _reused(p: Progress) -> str:
+    return f"{100 * p.reused / p.evaluations:.0f}%" if p.evaluations else "-"
+
+
+def plain_line(p: Progress) -> str | None:
+    """One log line for a progress report (None for a batch's progress: logs get a line
+    per committed generation, not per robot)."""
+    if p.batch_size:
+        return None
+    if p.status == "waiting":
+        return f"{p.experiment} rep {p.repetition}: waiting ({p.generations} generations)"
     if p.status == "skipped":
         return f"{p.experiment} rep {p.repetition}: already finished ({p.generations} generations)"
     if p.status == "starting":
@@ -54,8 +76,8 @@ def plain_line(p: Progress) -> str:
         )
     return (
         f"{p.experiment} rep {p.repetition}: {p.status} generation {p.generation}/"
-        f"{p.generations}, {_number(p.evals_per_s, 1)} evals/s, best speed "
-        f"{_number(p.best_speed)} cm/s, hypervolume {_number(p.hypervolume)}, "
+        f"{p.generations}, {_number(p.evals_per_s, 1)} evals/s, {_reused(p)} reused, best "
+        f"speed {_number(p.best_speed)} cm/s, hypervolume {_number(p.hypervolume)}, "
         f"eta {_duration(p.eta_s)}"
     )
 
@@ -97,28 +119,33 @@ class ProgressDisplay:
         self.rows[(progress.experiment, progress.repetition)] = progress
         if self._live is not None:
             self._live.update(self._table())
-        else:
+            return
+        text = plain_line(progress)
+        if text is not None:
             stamp = time.strftime("%Y-%m-%d %H:%M:%S")
             # markup=False: experiment names are the user's text, brackets included.
-            line = f"{stamp} {plain_line(progress)}"
+            line = f"{stamp} {text}"
             self.console.print(line, markup=False, highlight=False, soft_wrap=True)
 
     def _table(self) -> Table:
         table = Table(title="revolt evolve", expand=False)
-        for name in ("experiment", "rep", "status", "generation", "evals/s", "best speed"):
-            table.add_column(name, justify="right" if name != "experiment" else "left")
-        table.add_column("hypervolume", justify="right")
-        table.add_column("eta", justify="right")
+        for name in ("experiment", "rep", "status", "generation", "batch"):
+            table.add_column(name, justify="left" if name in ("experiment", "batch") else "right")
+        for name in ("evals/s", "reused", "best speed", "hypervolume", "eta"):
+            table.add_column(name, justify="right")
         for p in self.rows.values():
+            waiting = p.status == "waiting"
             table.add_row(
                 Text(p.experiment),
                 str(p.repetition),
                 p.status,
-                f"{p.generation}/{p.generations}",
+                "-" if waiting else f"{p.generation}/{p.generations}",
+                _batch(p),
                 _number(p.evals_per_s, 1),
+                _reused(p),
                 _number(p.best_speed),
                 _number(p.hypervolume),
-                _duration(p.eta_s),
+                "-" if waiting else _duration(p.eta_s),
             )
         return table
 

@@ -23,6 +23,7 @@ _HEADERS = (
     "generation",
     "best speed",
     "hypervolume",
+    "reused",
     "started",
     "finished",
 )
@@ -76,6 +77,7 @@ def _cells(entry: RunOverview) -> list[str]:
         _progress(entry),
         _number(entry.best_speed),
         _number(entry.hypervolume),
+        "-" if entry.reused is None else f"{100 * entry.reused:.0f}%",
         _time(entry.started),
         _time(entry.finished),
     ]

@@ -177,9 +177,15 @@ class EvaluationPool:
         """Process ids of the current workers (to watch their memory)."""
         return [w.process.pid for w in self._pool if w.process.pid is not None]
 
-    def map(self, jobs: Sequence[Job], on_result: OnResult | None = None) -> list[Simulated]:
-        """Simulate all jobs; ``on_result(index, answer)`` is called as each finishes."""
-        ledger = Ledger(jobs, on_result)
+    def map(
+        self,
+        jobs: Sequence[Job],
+        on_result: OnResult | None = None,
+        costs: Sequence[float] | None = None,
+    ) -> list[Simulated]:
+        """Simulate all jobs, the costliest first; ``on_result(index, answer)`` is called
+        as each finishes."""
+        ledger = Ledger(jobs, on_result, costs)
         if self.workers == 0:
             while ledger.pending:
                 index = ledger.take()

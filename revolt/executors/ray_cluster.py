@@ -138,12 +138,18 @@ class RayExecutor:
         cpus = self._ray.cluster_resources().get("CPU", 1)
         return max(1, int(cpus))
 
-    def map(self, jobs: Sequence[Job], on_result: OnResult | None = None) -> list[Simulated]:
-        """Simulate all jobs; ``on_result(index, answer)`` is called as each finishes."""
+    def map(
+        self,
+        jobs: Sequence[Job],
+        on_result: OnResult | None = None,
+        costs: Sequence[float] | None = None,
+    ) -> list[Simulated]:
+        """Simulate all jobs, the costliest first; ``on_result(index, answer)`` is called
+        as each finishes."""
         if not jobs:
             return []
         self.start()
-        return _RayBatch(self, Ledger(jobs, on_result)).run()
+        return _RayBatch(self, Ledger(jobs, on_result, costs)).run()
 
 
 class _RayBatch:

@@ -19,13 +19,16 @@ class ExecutorSettings:
     ``workers`` defaults to a fixed 2 rather than the machine's core count, so that the
     resolved config reads the same on every machine. ``timeout`` is the wall-clock limit of
     one evaluation in seconds; ``address`` is the Ray cluster to join (``None`` starts a
-    local one) and is ignored by the process pool.
+    local one) and is ignored by the process pool. ``cache``: simulate each distinct robot
+    once and reuse its outcome (:mod:`revolt.executors.cache`); the results are the same
+    bit for bit either way, only the work differs.
     """
 
     kind: Literal["pool", "ray"] = "pool"
     workers: int = 2
     timeout: float = 300.0
     address: str | None = None
+    cache: bool = True
 
     def __post_init__(self) -> None:
         if self.kind not in EXECUTOR_KINDS:
@@ -34,6 +37,8 @@ class ExecutorSettings:
             raise ConfigError("workers", f"an integer >= 0 (got {self.workers!r})")
         if self.workers < 0:
             raise ConfigError("workers", f"an integer >= 0 (got {self.workers})")
+        if not isinstance(self.cache, bool):
+            raise ConfigError("cache", f"true or false (got {self.cache!r})")
         timeout = self.timeout
         if isinstance(timeout, bool) or not isinstance(timeout, int | float) or not timeout > 0:
             raise ConfigError("timeout", f"seconds > 0 (got {timeout!r})")

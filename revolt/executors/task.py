@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
 from revolt.body import BodySettings, Robot, descriptors, develop
+from revolt.executors.cache import PhenotypeCache, job_key
 from revolt.genotype import GenotypeSettings, from_json
 from revolt.measures import Measures
 from revolt.sim import Job, SimSettings, failed, simulate
@@ -35,10 +36,12 @@ __all__ = [
     "EvaluateFn",
     "Executor",
     "Ledger",
+    "OnProgress",
     "OnResult",
     "Outcome",
     "Simulated",
     "evaluate_tasks",
+    "expected_cost",
     "run_safely",
     "simulate_job",
     "task_failed",
@@ -84,13 +87,17 @@ class Outcome:
     """What evaluating one genotype gave: its measures, its body, what it cost.
 
     ``body`` holds the developed body's descriptors (empty when the genotype could not
-    develop). It is what evolution ranks (speed, remaining charge, energy and validity
-    are those of the measures) and what the store writes.
+    develop). ``cpu_s`` is the simulation's CPU time, ``reused`` says the measures came
+    from an earlier simulation of the same job (its ``key``, see
+    :mod:`revolt.executors.cache`) instead. It is what evolution ranks (speed, remaining
+    charge, energy and validity are those of the measures) and what the store writes.
     """
 
     measures: Measures
     body: Mapping[str, float] = field(default_factory=dict)
     cpu_s: float = 0.0
+    reused: bool = False
+    key: str | None = None
 
     @property
     def speed(self) -> float:
@@ -115,13 +122,25 @@ class Outcome:
 
 EvaluateFn = Callable[[Job], Measures]
 OnResult = Callable[[int, Simulated], None]
+#: ``progress(done, total, reused)``: robots of a batch answered so far.
+OnProgress = Callable[[int, int, int], None]
 
 
 class Executor(Protocol):
     """Simulates a batch of jobs and returns what each gave, in input order."""
 
-    def map(self, jobs: Sequence[Job], on_result: OnResult | None = None) -> list[Simulated]:
-        """Simulate ``jobs``; failures come back as invalid measures, never as errors."""
+    def map(
+        self,
+        jobs: Sequence[Job],
+        on_result: OnResult | None = None,
+        costs: Sequence[float] | None = None,
+    ) -> list[Simulated]:
+        """Simulate ``jobs``; failures come back as invalid measures, never as errors.
+
+        ``costs`` (one per job, any unit) is what each job is expected to cost: the
+        costliest are started first, so that a batch does not wait for a long job that
+        began last. The order of the answers is the input order whatever the costs.
+        """
         ...
 
 
@@ -152,10 +171,19 @@ class Ledger:
     in exactly the same way.
     """
 
-    def __init__(self, jobs: Sequence[Job], on_result: OnResult | None) -> None:
+    def __init__(
+        self,
+        jobs: Sequence[Job],
+        on_result: OnResult | None,
+        costs: Sequence[float] | None = None,
+    ) -> None:
         self.jobs = list(jobs)
         self.on_result = on_result
-        self.pending = deque(range(len(self.jobs)))
+        order = range(len(self.jobs))
+        if costs is not None:
+            # Longest first (ties in input order): the batch ends when its last job does.
+            order = sorted(order, key=lambda i: -costs[i])  # type: ignore[assignment]
+        self.pending = deque(order)
         self.attempts = [0] * len(self.jobs)
         self.results: list[Simulated | None] = [None] * len(self.jobs)
         self.done = 0
@@ -193,31 +221,102 @@ class Ledger:
         return [result for result in self.results if result is not None]
 
 
-def evaluate_tasks(tasks: Sequence[EvalTask], executor: Executor) -> list[Outcome]:
+def expected_cost(robot: Robot) -> float:
+    """A job's expected cost, for ordering a batch: contacts grow with links and hinges.
+
+    Only the order matters; on evolved robots it ranks costs well enough (see the
+    evolved-population benchmark, ``scripts/bench.py``).
+    """
+    body = robot.body
+    return 1.0 + body.bricks + 2.0 * body.joints
+
+
+def evaluate_tasks(
+    tasks: Sequence[EvalTask],
+    executor: Executor,
+    cache: PhenotypeCache | None = None,
+    on_progress: OnProgress | None = None,
+) -> list[Outcome]:
     """Develop every task here, simulate the robots on ``executor``, in input order.
 
     A genotype that cannot develop gets failed measures and no body, without reaching
-    the executor.
+    the executor. With a ``cache``, each distinct job is simulated once: jobs it knows,
+    and repeats within the batch, take their measures from it (``reused``).
     """
-    robots: list[Robot | None] = []
-    reasons: dict[int, str] = {}
-    for index, task in enumerate(tasks):
-        try:
-            robots.append(task.develop())
-        except Exception as exc:
-            robots.append(None)
-            reasons[index] = f"error: {type(exc).__name__}: {exc}"
-    jobs = [
-        (i, task.job(robot))
-        for i, (task, robot) in enumerate(zip(tasks, robots, strict=True))
-        if robot is not None
-    ]
-    answers = dict(zip((i for i, _ in jobs), executor.map([job for _, job in jobs]), strict=True))
-    outcomes = []
-    for index, (task, robot) in enumerate(zip(tasks, robots, strict=True)):
-        if robot is None:
-            outcomes.append(Outcome(failed(reasons[index], task.simulation.capacity)))
-            continue
-        answer = answers[index]
-        outcomes.append(Outcome(answer.measures, descriptors(robot.body), answer.cpu_s))
-    return outcomes
+    plan = _Plan(tasks, cache)
+    batch = _Batch(len(tasks), on_progress)
+    batch.count(len(tasks) - len(plan.todo), reused=plan.reused)
+    answers = executor.map(
+        [plan.jobs[i] for i in plan.todo],
+        on_result=lambda _index, _answer: batch.count(1),
+        costs=[expected_cost(plan.robots[i]) for i in plan.todo],
+    )
+    return plan.outcomes(dict(zip(plan.todo, answers, strict=True)))
+
+
+class _Plan:
+    """One batch developed: its robots and jobs, and which jobs must be simulated."""
+
+    def __init__(self, tasks: Sequence[EvalTask], cache: PhenotypeCache | None) -> None:
+        self.cache = cache
+        self.robots: dict[int, Robot] = {}
+        self.undeveloped: dict[int, Outcome] = {}
+        for i, task in enumerate(tasks):
+            try:
+                self.robots[i] = task.develop()
+            except Exception as exc:
+                reason = f"error: {type(exc).__name__}: {exc}"
+                self.undeveloped[i] = Outcome(failed(reason, task.simulation.capacity))
+        self.jobs = {i: tasks[i].job(robot) for i, robot in self.robots.items()}
+        self.keys = {i: job_key(job) for i, job in self.jobs.items()} if cache is not None else {}
+        self.first: dict[str, int] = {}  # the job simulated for each key of the batch
+        self.todo: list[int] = []
+        for i in self.jobs:
+            key = self.keys.get(i)
+            if key is None or (
+                cache is not None and cache.get(key) is None and key not in self.first
+            ):
+                self.todo.append(i)
+                if key is not None:
+                    self.first[key] = i
+        self.reused = len(self.jobs) - len(self.todo)
+
+    def outcomes(self, simulated: dict[int, Simulated]) -> list[Outcome]:
+        """Every task's outcome, in input order, from the jobs simulated now."""
+        cache = self.cache
+        for i, answer in simulated.items():
+            if cache is not None:
+                cache.put(self.keys[i], answer.measures)
+        out: list[Outcome] = []
+        for i in range(len(self.robots) + len(self.undeveloped)):
+            if i in self.undeveloped:
+                out.append(self.undeveloped[i])
+                continue
+            body = descriptors(self.robots[i].body)
+            key = self.keys.get(i)
+            if i in simulated:
+                answer = simulated[i]
+                out.append(Outcome(answer.measures, body, answer.cpu_s, False, key))
+                continue
+            assert key is not None and cache is not None
+            known = cache.get(key)
+            if known is None:  # a repeat of a job whose outcome may not be reused
+                known = simulated[self.first[key]].measures
+            out.append(Outcome(known, body, 0.0, True, key))
+        return out
+
+
+class _Batch:
+    """Counts the answers of one batch for ``on_progress``."""
+
+    def __init__(self, total: int, on_progress: OnProgress | None) -> None:
+        self.total = total
+        self.done = 0
+        self.reused = 0
+        self.on_progress = on_progress
+
+    def count(self, answered: int, reused: int = 0) -> None:
+        self.done += answered
+        self.reused += reused
+        if self.on_progress is not None:
+            self.on_progress(self.done, self.total, self.reused)

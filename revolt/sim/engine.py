@@ -9,6 +9,7 @@ imported lazily: nothing outside ``revolt.sim`` imports a physics library.
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 import os
 import shutil
@@ -25,6 +26,7 @@ from revolt.sim.settings import ENGINES, SimSettings
 
 __all__ = [
     "ENGINES",
+    "MODEL_VERSION",
     "Engine",
     "Job",
     "engine_version",
@@ -35,6 +37,10 @@ __all__ = [
     "warm_up",
 ]
 
+#: The version of revolt's simulation model: bumped whenever a change to the simulation
+#: code gives other measures for the same job, so results cached by an older model are
+#: never reused.
+MODEL_VERSION = "2"
 #: The Python distribution that carries each engine (its version is recorded with results).
 _DISTRIBUTIONS = {"pybullet": "pybullet"}
 
@@ -84,6 +90,7 @@ def get_engine(name: str) -> Engine:
     raise ValueError(f"unknown engine {name!r}; known: {', '.join(ENGINES)}")
 
 
+@functools.cache
 def engine_version(name: str) -> str:
     """The installed version of an engine's Python package (recorded with results)."""
     try:

@@ -99,6 +99,7 @@ def runs_overview(
     )
     overview = []
     configs = configs or {}
+    reused = _reused_shares(session)
     for experiment, run, generation in session.execute(query):
         config = configs.get(experiment.name)
         total = None if config is None else config.evolution.generations
@@ -115,9 +116,25 @@ def runs_overview(
                 hypervolume=None if generation is None else generation.hypervolume,
                 started=None if run is None else run.started,
                 finished=None if run is None else run.finished,
+                reused=None if run is None else reused.get(run.id),
             )
         )
     return overview
+
+
+def _reused_shares(session: Session) -> dict[int, float]:
+    """Per run: the share of its robots taken from the cache (runs that record it)."""
+    totals: dict[int, list[float]] = {}
+    rows = session.execute(
+        select(GenerationModel.run_id, GenerationModel.evaluations, GenerationModel.stats)
+    )
+    for run_id, evaluations, stats in rows:
+        reused = json.loads(stats).get("reused")
+        if isinstance(reused, int | float):
+            total = totals.setdefault(run_id, [0.0, 0.0])
+            total[0] += reused
+            total[1] += evaluations
+    return {run_id: r / n for run_id, (r, n) in totals.items() if n > 0}
 
 
 def export_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.DataFrame:

@@ -101,6 +101,8 @@ class RunOverview:
 
     ``generation`` is the index of the last committed generation (``None`` before the
     initial population is stored) and ``generations`` the number the config asks for.
+    ``reused`` is the share of the run's robots whose outcome was taken from the cache
+    instead of being simulated (``None`` when the run recorded none).
     An experiment without runs yet has ``repetition`` ``None``.
     """
 
@@ -115,3 +117,4 @@ class RunOverview:
     hypervolume: float | None
     started: datetime | None
     finished: datetime | None
+    reused: float | None = None  # share of the run's robots taken from the cache

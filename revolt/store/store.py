@@ -404,6 +404,26 @@ class Store:
             )
         return stored[0]
 
+    def known_outcomes(self) -> list[tuple[str, Measures]]:
+        """Every stored evaluation that records its job key: ``(key, measures)``.
+
+        What a driver seeds its cache with, so that a robot simulated by an earlier run
+        of the database (with the same settings: they are part of the key) is not
+        simulated again. Evaluations stored before keys were recorded are left out.
+        """
+        extra = _evaluation_column("extra")
+        query = select(RobotModel, EvaluationModel).join(
+            EvaluationModel, _evaluation_column("robot_id") == RobotModel.id
+        )
+        known: list[tuple[str, Measures]] = []
+        with self._reading() as session:
+            for robot, evaluation in session.execute(query.where(extra.like('%"key"%'))):
+                row = _robot_row(robot, evaluation)
+                key = row.extra.get("key")
+                if isinstance(key, str):
+                    known.append((key, row.measures))
+        return known
+
     # --- overviews and frames --------------------------------------------------------------
 
     def runs_overview(self) -> list[RunOverview]:

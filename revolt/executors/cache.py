@@ -1,0 +1,79 @@
+"""An exact cache of simulated outcomes: each distinct robot is simulated once.
+
+Offspring often develop into a robot simulated before them (a crossover of two clones, a
+mutation of a symbol that is never expressed), and the simulation is deterministic, so
+their outcome is known already. A job's key is a hash of everything that decides its
+measures: the URDF text, the oscillators' parameters (to the last bit), every simulation
+setting, the engine and its version, and revolt's simulation-model version. Equal keys
+mean equal measures, so reusing them changes no result; the cache can be seeded from a
+database's stored evaluations, so it holds across generations, resumes, repetitions and
+experiments with the same settings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from collections.abc import Iterable
+
+from revolt.measures import Measures
+from revolt.sim import Job, engine_version
+from revolt.sim.engine import MODEL_VERSION
+
+__all__ = ["PhenotypeCache", "job_key", "reusable"]
+
+
+def job_key(job: Job) -> str:
+    """The key of a job: the hex SHA-256 of everything that decides its measures."""
+    settings = job.settings
+    brain = [[o.period.hex(), o.phase.hex(), o.amplitude.hex()] for o in job.brain.oscillators]
+    payload = {
+        "model": MODEL_VERSION,
+        "engine": settings.engine,
+        "engine_version": engine_version(settings.engine),
+        "settings": {k: _exact(v) for k, v in dataclasses.asdict(settings).items()},
+        "brain": brain,
+        "urdf": job.urdf,
+    }
+    text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _exact(value: object) -> object:
+    # A float's hex form keeps every bit (and tells 1.0 from the integer 1).
+    return value.hex() if isinstance(value, float) else value
+
+
+def reusable(measures: Measures) -> bool:
+    """Whether an outcome may stand for later runs of the same job.
+
+    Crashes and hangs depend on the worker, not on the job, so they are simulated again;
+    every other outcome (exploits and Python errors included) is what the job gives.
+    """
+    failure = measures.failure or ""
+    return not (failure.startswith("worker crashed") or failure.startswith("timed out"))
+
+
+class PhenotypeCache:
+    """Measures by job key, for the jobs of one driver."""
+
+    def __init__(self) -> None:
+        self._known: dict[str, Measures] = {}
+
+    def __len__(self) -> int:
+        return len(self._known)
+
+    def get(self, key: str) -> Measures | None:
+        """The measures stored under ``key``, or None."""
+        return self._known.get(key)
+
+    def put(self, key: str, measures: Measures) -> None:
+        """Remember ``measures`` for ``key`` (if they may be reused)."""
+        if reusable(measures):
+            self._known.setdefault(key, measures)
+
+    def seed(self, known: Iterable[tuple[str, Measures]]) -> None:
+        """Add stored outcomes (key, measures), as a resumed or later driver starts."""
+        for key, measures in known:
+            self.put(key, measures)
