@@ -9,8 +9,13 @@ same trajectory, which the script checks. Then it times a batch of seeded random
 on an :class:`revolt.executors.EvaluationPool` of 1 and of 2 workers, and watches a worker's
 memory over many evaluations.
 
-Targets: overhead ratio <= 1.10, pool speed-up >= 1.85 on 2 cores. The last line printed
-is one JSON object with the figures.
+Then, on the evolved-population set (``scripts/evolved.jsonl``, see
+``scripts/bench_evolved.py``), it times robots that evolution makes at the protocol's
+settings, the idle share of a generation on 2 workers, and the paper protocol's cost;
+``--parts settings`` adds the study of PyBullet's costly settings.
+
+Targets: overhead ratio <= 1.10, pool speed-up >= 1.85 on 2 cores, idle share < 0.10. The
+last line printed is one JSON object with the figures.
 
     .venv/bin/python scripts/bench.py [--duration 60] [--repeats 3] [--memory-evals 2000]
 """
@@ -24,8 +29,10 @@ import resource
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
+import bench_evolved
 import numpy as np
 import pybullet as pb
 
@@ -266,7 +273,76 @@ def memory_part(args: argparse.Namespace) -> dict[str, Any]:
     return {"rss_growth_mb": round(mem["rss_end_mb"] - mem["rss_start_mb"], 1)}
 
 
-PARTS = {"overhead": overhead_part, "pool": pool_part, "memory": memory_part}
+def evolved_part(args: argparse.Namespace) -> dict[str, Any]:
+    """The evolved set at the protocol's settings; the schedule and cost from its CPU."""
+    config = bench_evolved.protocol()
+    rows = bench_evolved.load_set(args.set)
+    with ForeignLoad() as load:
+        timed = bench_evolved.time_set(config, rows)
+    summary = bench_evolved.evolved_summary(timed)
+    for name, row in summary["by_joints"].items():
+        print(
+            f"evolved  {name:5s} joints: {row['robots']:3d} robots, "
+            f"{row['steps_per_s']:7d} steps/s",
+            file=sys.stderr,
+        )
+    print(
+        f"evolved  all: {summary['evolved_steps_per_s']} steps/s, "
+        f"{summary['evolved_cpu_s_per_eval']:.3f} CPU s per {config.simulation.duration:g} s "
+        f"evaluation, overhead {summary['evolved_overhead_ratio']:.3f} "
+        f"(other programs busy on {load.cpus:.2f} CPUs)",
+        file=sys.stderr,
+    )
+    expected = [cost for _, cost in bench_evolved.jobs(config, rows)]
+    schedule = bench_evolved.schedule_summary(timed, expected)
+    print(
+        "schedule idle share, generations of 100 on 2 workers: as born "
+        f"{schedule['idle_share_as_born']:.3f}, costliest first "
+        f"{schedule['idle_share_costliest_first']:.3f} (best possible "
+        f"{schedule['idle_share_oracle']:.3f})",
+        file=sys.stderr,
+    )
+    reused = bench_evolved.reuse_share(args.reuse_db) if args.reuse_db else float("nan")
+    hours = bench_evolved.protocol_core_hours(summary["evolved_cpu_s_per_eval"], reused)
+    print(
+        f"cost     cache reuse {reused:.3f}; the paper's protocol "
+        f"({bench_evolved.PAPER_EVALUATIONS} evaluations) {hours:.1f} core-hours",
+        file=sys.stderr,
+    )
+    summary.pop("by_joints")
+    return {
+        **summary,
+        "idle_share": schedule["idle_share_costliest_first"],
+        "idle_share_as_born": schedule["idle_share_as_born"],
+        "cache_reuse_share": None if reused != reused else round(reused, 4),
+        "paper_protocol_core_hours": round(hours, 1),
+        "foreign_cpus_evolved": round(load.cpus, 2),
+    }
+
+
+def settings_part(args: argparse.Namespace) -> dict[str, Any]:
+    """What PyBullet's costly settings save, and how far they move the outcomes."""
+    config = bench_evolved.protocol()
+    rows = bench_evolved.load_set(args.set)
+    with ForeignLoad() as load:
+        table = bench_evolved.settings_study(config, rows)
+    for row in table:
+        print(
+            f"settings {row['setting']:24s} speed-up {row['speed_up']:.2f}  Spearman speed "
+            f"{row['spearman_speed']:.3f} energy {row['spearman_energy']:.3f}  median change "
+            f"speed {row['median_change_speed']:.3f} energy {row['median_change_energy']:.3f}",
+            file=sys.stderr,
+        )
+    return {"settings_study": table, "foreign_cpus_settings": round(load.cpus, 2)}
+
+
+PARTS = {
+    "overhead": overhead_part,
+    "pool": pool_part,
+    "memory": memory_part,
+    "evolved": evolved_part,
+    "settings": settings_part,
+}
 
 
 def main() -> None:
@@ -277,7 +353,13 @@ def main() -> None:
     parser.add_argument("--pool-duration", type=float, default=10.0, help="their simulated s")
     parser.add_argument("--memory-evals", type=int, default=2000, help="evaluations watched")
     parser.add_argument(
-        "--parts", default="overhead,pool,memory", help="comma-separated parts to run"
+        "--parts", default="overhead,pool,memory,evolved", help="comma-separated parts to run"
+    )
+    parser.add_argument(
+        "--set", type=Path, default=bench_evolved.SET, help="the evolved-population set"
+    )
+    parser.add_argument(
+        "--reuse-db", type=Path, default=None, help="a run whose cache reuse to report"
     )
     args = parser.parse_args()
     parts = args.parts.split(",")

@@ -63,6 +63,8 @@ class World:
             numSolverIterations=settings.solver_iterations,
             enableFileCaching=0,
             deterministicOverlappingPairs=1,
+            enableConeFriction=int(settings.cone_friction),
+            contactBreakingThreshold=settings.contact_threshold,
             physicsClientId=c,
         )
         pb.setGravity(0.0, 0.0, GRAVITY, physicsClientId=c)

@@ -42,9 +42,12 @@ class SimSettings:
     discarded, like the original's body analyzer does (an invalid evaluation). revolt 0.1
     let them pass through each other.
 
-    ``engine`` is the physics engine (:data:`ENGINES`). ``solver_iterations`` is
-    PyBullet's ``numSolverIterations`` (its default, 50; 10 runs 30-40% faster but changes
-    the physics). ``friction`` is the lateral friction of the ground and of every robot
+    ``engine`` is the physics engine (:data:`ENGINES`). Three settings are PyBullet's
+    own, at its defaults (``docs/PERFORMANCE.md`` measures what each costs and how much
+    it moves the outcomes): ``solver_iterations`` (``numSolverIterations``, 50),
+    ``cone_friction`` (friction cones; off is the cheaper pyramid approximation) and
+    ``contact_threshold`` (m, ``contactBreakingThreshold``: how close two shapes must be
+    to be treated as a contact). ``friction`` is the lateral friction of the ground and of every robot
     link. The robot starts at the origin, unrotated, with its lowest point
     ``drop_height`` (m) above the ground; settling counts toward speed.
 
@@ -74,6 +77,8 @@ class SimSettings:
     servo_speed: float = 1.0
     speed_time: str = "lifetime"
     self_collision: bool = True
+    cone_friction: bool = True
+    contact_threshold: float = 0.02
 
     def __post_init__(self) -> None:
         _check_choice("engine", self.engine, ENGINES)
@@ -81,8 +86,10 @@ class SimSettings:
         _check_choice("speed_time", self.speed_time, SPEED_TIMES)
         _check_range("servo_gain", self.servo_gain, 0.0, 1000.0, "1/s")
         _check_range("servo_speed", self.servo_speed, 0.0, 1000.0, "rad/s")
-        if not isinstance(self.self_collision, bool):
-            raise ConfigError("self_collision", f"true or false (got {self.self_collision!r})")
+        for key in ("self_collision", "cone_friction"):
+            if not isinstance(getattr(self, key), bool):
+                raise ConfigError(key, f"true or false (got {getattr(self, key)!r})")
+        _check_range("contact_threshold", self.contact_threshold, 0.0, 1.0, "m")
         _check_range("duration", self.duration, 0.0, 3600.0, "s")
         _check_range("timestep", self.timestep, 1e-4, 0.05, "s")
         _check_rate("control_hz", self.control_hz, self.timestep)

@@ -1,0 +1,254 @@
+"""The evolved-population parts of ``make bench`` (see scripts/bench.py).
+
+- ``evolved``: each robot of ``scripts/evolved.jsonl`` simulated at the protocol's
+  settings (60 s) by revolt and by a bare PyBullet loop that sends the same servo
+  commands and nothing else; CPU seconds, steps per second by size class, the overhead.
+- ``schedule``: the share of worker time left idle by a generation of 100 of these robots
+  on 2 workers, in the order they come and costliest first (list scheduling on their
+  measured CPU costs, so the figure does not depend on the machine's load).
+- ``settings``: for each PyBullet setting that costs time, the speed-up against the
+  defaults and how much it moves the outcomes (Spearman rank correlations of speed and
+  energy, median relative change).
+- ``cost``: the share of robots the cache reused in a run (a database given with
+  ``--reuse-db``) and what the paper's protocol (202,000 evaluations of 60 s) costs.
+
+Timings are CPU seconds of this process (``time.process_time``), which a shared machine's
+load hardly changes; the load average is printed beside them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from revolt.config import ExperimentConfig, load_config
+from revolt.executors import EvalTask, expected_cost
+from revolt.sim import Job, Measures, SimSettings, simulate
+from revolt.sim.bullet import pb
+from revolt.sim.pybullet_engine import get_world
+from revolt.store import open_store
+
+REPO = Path(__file__).resolve().parents[1]
+SET = REPO / "scripts" / "evolved.jsonl"
+#: Evaluations in the paper's protocol: 2 experiments x 10 repetitions x (100 + 100 x 100).
+PAPER_EVALUATIONS = 2 * 10 * (100 + 100 * 100)
+SIZE_CLASSES = ((0, 3), (4, 7), (8, 10))
+#: The settings study: name -> changes to the simulation settings.
+VARIANTS: dict[str, dict[str, Any]] = {
+    "solver_iterations 30": {"solver_iterations": 30},
+    "solver_iterations 20": {"solver_iterations": 20},
+    "solver_iterations 10": {"solver_iterations": 10},
+    "cone_friction off": {"cone_friction": False},
+    "contact_threshold 0.005": {"contact_threshold": 0.005},
+}
+
+
+@dataclass(frozen=True)
+class Timed:
+    """One robot simulated by revolt and by the bare loop."""
+
+    source: str
+    joints: int
+    steps: int
+    revolt_cpu: float
+    floor_cpu: float
+    measures: Measures
+
+
+def protocol() -> ExperimentConfig:
+    """The paper's protocol as experiments.toml gives it (first experiment)."""
+    return load_config(REPO / "experiments.toml")[0]
+
+
+def load_set(path: Path = SET) -> list[dict[str, str]]:
+    """The robots of the set (its first line says how it was made)."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    return [json.loads(line) for line in lines[1:] if line.strip()]
+
+
+def jobs(config: ExperimentConfig, rows: Sequence[dict[str, str]]) -> list[tuple[Job, float]]:
+    """Each robot's job at the config's settings, with its expected cost."""
+    out = []
+    for row in rows:
+        task = EvalTask.of(config, row["genotype"])
+        robot = task.develop()
+        out.append((task.job(robot), expected_cost(robot)))
+    return out
+
+
+def floor_cpu(job: Job, steps: int) -> tuple[float, tuple[float, ...]]:
+    """CPU seconds of the bare loop (setup excluded) and the core's final pose.
+
+    It steps the same loaded robot with the same servo commands as revolt's episode, at
+    the control steps, and nothing else: no battery, no balance, no checks.
+    """
+    settings = job.settings
+    world = get_world()
+    world.reset(settings)
+    body = world.load(job.urdf, settings)
+    joints = world.revolute_joints(body)
+    c = world.client
+    limits = [pb.getJointInfo(body, j, physicsClientId=c)[10:12] for j in joints]
+    every, dt = settings.control_every, settings.timestep
+    started = time.process_time()
+    for step in range(steps):
+        if step % every == 0 and joints:
+            _command(body, joints, limits, job.brain.targets(step * dt).tolist(), settings, c)
+        pb.stepSimulation(physicsClientId=c)
+    elapsed = time.process_time() - started
+    position, orientation = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+    return elapsed, (*position, *orientation)
+
+
+def _command(
+    body: int,
+    joints: list[int],
+    limits: list[tuple[float, float]],
+    targets: list[float],
+    s: SimSettings,
+    c: int,
+) -> None:
+    if s.servo == "velocity":
+        angles = [state[0] for state in pb.getJointStates(body, joints, physicsClientId=c)]
+        for joint, target, angle, (effort, _) in zip(joints, targets, angles, limits, strict=True):
+            velocity = min(s.servo_speed, max(-s.servo_speed, s.servo_gain * (target - angle)))
+            pb.setJointMotorControl2(
+                body, joint, pb.VELOCITY_CONTROL, targetVelocity=velocity, force=effort,
+                physicsClientId=c,
+            )  # fmt: skip
+        return
+    for joint, target, (effort, velocity) in zip(joints, targets, limits, strict=True):
+        pb.setJointMotorControl2(
+            body, joint, pb.POSITION_CONTROL, targetPosition=target, force=effort,
+            maxVelocity=velocity, physicsClientId=c,
+        )  # fmt: skip
+
+
+def time_set(config: ExperimentConfig, rows: Sequence[dict[str, str]]) -> list[Timed]:
+    """Every robot of the set, by revolt and by the floor loop (which must agree)."""
+    timed = []
+    for row, (job, _) in zip(rows, jobs(config, rows), strict=True):
+        started = time.process_time()
+        measures = simulate(job)
+        revolt_cpu = time.process_time() - started
+        steps = round(measures.lifetime / job.settings.timestep)
+        floor, pose = floor_cpu(job, steps)
+        if measures.valid and pose != measures.final_pose:
+            raise SystemExit(f"bench: the floor loop of {row['robot_id']} left revolt's path")
+        joints = job.urdf.count('type="revolute"')
+        timed.append(Timed(row["source"], joints, steps, revolt_cpu, floor, measures))
+    return timed
+
+
+def evolved_summary(timed: Sequence[Timed]) -> dict[str, Any]:
+    """Steps per CPU second by size class and overall, CPU per evaluation, overhead."""
+    by_class = {}
+    for low, high in SIZE_CLASSES:
+        mine = [t for t in timed if low <= t.joints <= high]
+        if mine:
+            steps = sum(t.steps for t in mine)
+            by_class[f"{low}-{high}"] = {
+                "robots": len(mine),
+                "steps_per_s": round(steps / sum(t.revolt_cpu for t in mine)),
+            }
+    revolt_cpu = sum(t.revolt_cpu for t in timed)
+    simulated = [t for t in timed if t.steps > 0]
+    return {
+        "robots": len(timed),
+        "by_joints": by_class,
+        "evolved_steps_per_s": round(sum(t.steps for t in timed) / revolt_cpu),
+        "evolved_cpu_s_per_eval": round(revolt_cpu / len(timed), 4),
+        "evolved_overhead_ratio": round(revolt_cpu / sum(t.floor_cpu for t in simulated), 3),
+    }
+
+
+def idle_share(costs: Sequence[float], workers: int = 2) -> float:
+    """The share of worker time left idle when ``costs`` are handed out in this order.
+
+    Each job goes to the first worker to come free (list scheduling); the generation
+    lasts until its last job ends.
+    """
+    free = [0.0] * workers
+    for cost in costs:
+        k = int(np.argmin(free))
+        free[k] += cost
+    makespan = max(free)
+    return 1.0 - sum(costs) / (workers * makespan) if makespan > 0 else 0.0
+
+
+def schedule_summary(
+    timed: Sequence[Timed], expected: Sequence[float], generation: int = 100, trials: int = 50
+) -> dict[str, float]:
+    """Mean idle share over ``trials`` generations drawn from the set, by dispatch order."""
+    rng = np.random.default_rng(0)
+    cpu = np.array([t.revolt_cpu for t in timed])
+    guess = np.array(expected)
+    shares: dict[str, list[float]] = {"as_born": [], "costliest_first": [], "oracle": []}
+    for _ in range(trials):
+        picked = rng.integers(len(timed), size=generation)
+        shares["as_born"].append(idle_share(cpu[picked]))
+        # Stable, as the pool's ledger: ties keep the order they were born in.
+        by_guess = picked[np.argsort(-guess[picked], kind="stable")]
+        shares["costliest_first"].append(idle_share(cpu[by_guess]))
+        shares["oracle"].append(idle_share(np.sort(cpu[picked])[::-1]))
+    return {f"idle_share_{k}": round(float(np.mean(v)), 4) for k, v in shares.items()}
+
+
+def settings_study(
+    config: ExperimentConfig, rows: Sequence[dict[str, str]]
+) -> list[dict[str, Any]]:
+    """For each variant: CPU speed-up and how far speed and energy move from the defaults."""
+    baseline = _evaluate_all(config, rows)
+    table = []
+    for name, changes in VARIANTS.items():
+        simulation = dataclasses.replace(config.simulation, **changes)
+        variant = _evaluate_all(dataclasses.replace(config, simulation=simulation), rows)
+        table.append({"setting": name, **_agreement(baseline, variant)})
+    return table
+
+
+def _evaluate_all(
+    config: ExperimentConfig, rows: Sequence[dict[str, str]]
+) -> tuple[float, list[Measures]]:
+    started = time.process_time()
+    measures = [simulate(job) for job, _ in jobs(config, rows)]
+    return time.process_time() - started, measures
+
+
+def _agreement(
+    baseline: tuple[float, list[Measures]], variant: tuple[float, list[Measures]]
+) -> dict[str, float]:
+    (base_cpu, base), (cpu, moved) = baseline, variant
+    both = [(a, b) for a, b in zip(base, moved, strict=True) if a.valid and b.valid]
+    out: dict[str, float] = {"speed_up": round(base_cpu / cpu, 3), "robots": float(len(both))}
+    for measure in ("speed", "energy"):
+        a = np.array([getattr(x, measure) for x, _ in both])
+        b = np.array([getattr(y, measure) for _, y in both])
+        out[f"spearman_{measure}"] = round(float(stats.spearmanr(a, b).statistic), 4)
+        scale = np.maximum(np.abs(a), 1e-12)
+        out[f"median_change_{measure}"] = round(float(np.median(np.abs(b - a) / scale)), 4)
+    return out
+
+
+def reuse_share(db: Path) -> float:
+    """The share of a run's robots the cache reused (from its stored generation stats)."""
+    with open_store(db, create=False) as store:
+        overview = [o for o in store.runs_overview() if o.reused is not None]
+    if not overview:
+        return math.nan
+    return float(np.mean([o.reused for o in overview]))
+
+
+def protocol_core_hours(cpu_s_per_eval: float, reused: float) -> float:
+    """Core-hours of the paper's protocol at this cost, less the robots the cache reuses."""
+    share = 0.0 if math.isnan(reused) else reused
+    return PAPER_EVALUATIONS * cpu_s_per_eval * (1.0 - share) / 3600.0
