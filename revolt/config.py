@@ -4,8 +4,9 @@ The file has three kinds of tables (see ``experiments.toml`` at the top of the r
 
 - ``[protocol]``: what every experiment starts from (seed, repetitions and one sub-table per
   settings class: ``evolution``, ``genotype``, ``body``, ``simulation``, ``executor``);
-- ``[experiments.NAME]``: one per experiment; ``formulation``, ``weights`` and
-  ``energy_limit`` go into the evolution settings, and any section may be overridden;
+- ``[experiments.NAME]``: one per experiment; ``formulation``, ``weights``,
+  ``energy_limit`` and ``seed_from`` go into the evolution settings, and any section may
+  be overridden;
 - ``[profiles.NAME]``: a scale-down applied to every experiment (``quick``, ``tiny``).
 
 Layers are applied in that order, then the caller's ``overrides`` (the CLI's ``--seed``,
@@ -57,7 +58,7 @@ DEFAULT_PROFILE = "paper"
 MAX_NAME_LENGTH = 200
 
 # Keys of an experiment table that are shortcuts for fields of its evolution settings.
-_EVOLUTION_SHORTCUTS = ("formulation", "weights", "energy_limit")
+_EVOLUTION_SHORTCUTS = ("formulation", "weights", "energy_limit", "seed_from")
 # Scalar keys that live beside the sections (in protocol, experiments and profiles).
 _RUN_KEYS: dict[str, type] = {"seed": int, "repetitions": int}
 

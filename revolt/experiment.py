@@ -84,6 +84,7 @@ def run_experiments(
     """
     report = on_progress or (lambda _p: None)
     check_configs(configs)
+    _check_seed_sources(store, configs)
     experiment_ids = [_prepare_experiment(store, config, resume) for config in configs]
     for config in configs:  # the whole plan is on show from the start
         for repetition in range(config.repetitions):
@@ -141,6 +142,42 @@ def check_configs(configs: Sequence[ExperimentConfig]) -> None:
                 f"the name is too long for its robot ids ({len(longest)} characters, as in "
                 f"'...{longest[-20:]}'; at most {MAX_NAME_LENGTH})",
             )
+
+
+def _check_seed_sources(store: Store, configs: Sequence[ExperimentConfig]) -> None:
+    """An experiment seeded from another needs that one stored, or evolved before it."""
+    earlier: set[str] = set()
+    for config in configs:
+        source = config.evolution.seed_from
+        if source is not None and source not in earlier and store.find_experiment(source) is None:
+            raise ConfigError(
+                f"{experiment_key(config.name)}.evolution.seed_from",
+                f"no experiment {source!r} in {store.label} or earlier in the config",
+            )
+        earlier.add(config.name)
+
+
+def _seed_genotypes(
+    store: Store, config: ExperimentConfig, repetition: int
+) -> list[Genotype] | None:
+    """Generation 0's genotypes when the experiment is seeded from another (else None)."""
+    source = config.evolution.seed_from
+    if source is None:
+        return None
+    key = f"{experiment_key(config.name)}.evolution.seed_from"
+    found = store.find_experiment(source)
+    run = store.find_run(found.id, repetition) if found is not None else None
+    if run is None or run.status != "finished":
+        raise ConfigError(key, f"experiment {source!r} has no finished repetition {repetition}")
+    last = store.last_generation(run.id)
+    members = last[1] if last is not None else []
+    if len(members) < config.evolution.mu:
+        raise ConfigError(
+            key,
+            f"{source!r} repetition {repetition} keeps {len(members)} robots, fewer than "
+            f"mu = {config.evolution.mu}",
+        )
+    return [from_json(row.genotype_json) for row in members]
 
 
 def _prepare_experiment(store: Store, config: ExperimentConfig, resume: bool) -> int:
@@ -229,6 +266,7 @@ def _evolve_run(
     store.set_run_status(run_id, "running", lease)
     with _status_on_exit(store, run_id, lease):
         if start is None or start.generation < generations:
+            seeds = _seed_genotypes(store, config, repetition) if start is None else None
             evolve(
                 config.evolution,
                 LSystemVariation(config.genotype),
@@ -237,6 +275,7 @@ def _evolve_run(
                 on_generation=_committer(store, run_id, meter, lease),
                 start=start,
                 new_id=lambda g, i: robot_id(config.name, repetition, g, i),
+                seeds=seeds,
             )
 
 

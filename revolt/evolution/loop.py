@@ -89,9 +89,15 @@ def initial_population(
     evaluate_map: EvaluateMap[G, M],
     rng: np.random.Generator,
     new_id: NewId,
+    seeds: Sequence[G] | None = None,
 ) -> list[Individual[G, M]]:
-    """``mu`` random, evaluated individuals: generation 0."""
-    genotypes = [variation.random(rng) for _ in range(settings.mu)]
+    """``mu`` evaluated individuals: generation 0, random unless ``seeds`` are given."""
+    if seeds is None:
+        genotypes = [variation.random(rng) for _ in range(settings.mu)]
+    elif len(seeds) < settings.mu:
+        raise UsageError(f"{len(seeds)} genotypes cannot seed a population of {settings.mu}")
+    else:
+        genotypes = list(seeds[: settings.mu])
     measures = _evaluate(evaluate_map, genotypes)
     return [
         Individual(new_id(0, index), genotype, (), 0, result)
@@ -170,16 +176,18 @@ def evolve(
     on_generation: Callable[[GenerationResult[G, M]], None] | None = None,
     start: Population[G, M] | None = None,
     new_id: NewId = default_id,
+    seeds: Sequence[G] | None = None,
 ) -> Population[G, M]:
     """Run generations up to ``settings.generations`` and return the last population.
 
-    Without ``start`` the run begins with generation 0; with it, it continues after
-    ``start.generation``. ``on_generation`` is called with each generation's result,
-    generation 0 included, before the next one begins.
+    Without ``start`` the run begins with generation 0 (``seeds``, when given, are its
+    genotypes); with it, it continues after ``start.generation``. ``on_generation`` is
+    called with each generation's result, generation 0 included, before the next one
+    begins.
     """
     if start is None:
         first = initial_population(
-            settings, variation, evaluate_map, generation_rng(seed, 0), new_id
+            settings, variation, evaluate_map, generation_rng(seed, 0), new_id, seeds
         )
         start = _report(generation_result(0, first, first, settings), on_generation)
     state = start

@@ -44,6 +44,11 @@ class EvolutionSettings:
 
     ``hypervolume_reference`` is the point, in (speed, remaining charge), from which each
     generation's hypervolume is measured.
+
+    ``seed_from`` names another experiment of the same database: instead of ``mu`` random
+    genotypes, generation 0 is the first ``mu`` members of that experiment's last stored
+    generation, repetition by repetition (they are evaluated again under this
+    experiment's settings). ``None``, the default, is a random initial population.
     """
 
     mu: int = 100
@@ -59,8 +64,13 @@ class EvolutionSettings:
     hypervolume_reference: tuple[float, float] = (0.0, 0.0)
     tournament: str = "revolve"
     parent_fitness: str = "speed"
+    seed_from: str | None = None
 
     def __post_init__(self) -> None:
+        if self.seed_from is not None and (
+            not isinstance(self.seed_from, str) or not self.seed_from.strip()
+        ):
+            raise ConfigError("seed_from", f"must be an experiment name (got {self.seed_from!r})")
         _check_choice("tournament", self.tournament, TOURNAMENTS)
         _check_choice("parent_fitness", self.parent_fitness, PARENT_FITNESS)
         _check_int("mu", self.mu, low=1)

@@ -47,8 +47,8 @@ class SimSettings:
     it moves the outcomes): ``solver_iterations`` (``numSolverIterations``, 50),
     ``cone_friction`` (friction cones; off is the cheaper pyramid approximation) and
     ``contact_threshold`` (m, ``contactBreakingThreshold``: how close two shapes must be
-    to be treated as a contact). ``friction`` is the lateral friction of the ground and of every robot
-    link. The robot starts at the origin, unrotated, with its lowest point
+    to be treated as a contact). ``friction`` is the lateral friction of the ground and of
+    every robot link. The robot starts at the origin, unrotated, with its lowest point
     ``drop_height`` (m) above the ground; settling counts toward speed.
 
     The last two fields are the physical bounds that catch simulator exploits, checked at
