@@ -63,8 +63,10 @@ def test_a_missing_source_is_refused_before_anything_is_stored(tmp_path: Path) -
     db = tmp_path / "s.db"
     code, output = _evolve(_write(tmp_path), db, "--experiment", "seeded")
     assert code == 2
-    assert output.strip().splitlines()[-1].startswith(
-        "Error: experiments.seeded.evolution.seed_from: no experiment 'baseline'"
+    assert (
+        output.strip()
+        .splitlines()[-1]
+        .startswith("Error: experiments.seeded.evolution.seed_from: no experiment 'baseline'")
     )
     assert not db.exists() or not _stored(db)
 
