@@ -27,6 +27,7 @@ import json
 import os
 import resource
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -302,7 +303,11 @@ def evolved_part(args: argparse.Namespace) -> dict[str, Any]:
         f"{schedule['idle_share_oracle']:.3f})",
         file=sys.stderr,
     )
-    reused = bench_evolved.reuse_share(args.reuse_db) if args.reuse_db else float("nan")
+    if args.reuse_db:
+        reused = bench_evolved.reuse_share(args.reuse_db)
+    else:
+        with tempfile.TemporaryDirectory() as folder:
+            reused = bench_evolved.short_run_reuse(Path(folder))
     hours = bench_evolved.protocol_core_hours(summary["evolved_cpu_s_per_eval"], reused)
     print(
         f"cost     cache reuse {reused:.3f}; the paper's protocol "

@@ -9,8 +9,10 @@
 - ``settings``: for each PyBullet setting that costs time, the speed-up against the
   defaults and how much it moves the outcomes (Spearman rank correlations of speed and
   energy, median relative change).
-- ``cost``: the share of robots the cache reused in a run (a database given with
-  ``--reuse-db``) and what the paper's protocol (202,000 evaluations of 60 s) costs.
+- ``cost``: the share of robots the cache reused in a short ``repro``-like run (one
+  repetition of both experiments, 5 s evaluations: reuse depends on the genotypes, not on
+  the duration; or a finished database given with ``--reuse-db``) and what the paper's
+  protocol (202,000 evaluations of 60 s) costs at the evolved set's CPU per evaluation.
 
 Timings are CPU seconds of this process (``time.process_time``), which a shared machine's
 load hardly changes; the load average is printed beside them.
@@ -32,6 +34,7 @@ from scipy import stats
 
 from revolt.config import ExperimentConfig, load_config
 from revolt.executors import EvalTask, expected_cost
+from revolt.experiment import run_experiments
 from revolt.sim import Job, Measures, SimSettings, simulate
 from revolt.sim.bullet import pb
 from revolt.sim.pybullet_engine import get_world
@@ -246,6 +249,20 @@ def reuse_share(db: Path) -> float:
     if not overview:
         return math.nan
     return float(np.mean([o.reused for o in overview]))
+
+
+def short_run_reuse(folder: Path, workers: int = 2) -> float:
+    """Evolve a short ``repro``-like run into ``folder`` and return its cache reuse."""
+    overrides = {
+        "repetitions": 1,
+        "simulation": {"duration": 5.0},
+        "executor": {"workers": workers},
+    }
+    configs = load_config(REPO / "experiments.toml", "repro", overrides=overrides)
+    db = folder / "reuse.db"
+    with open_store(db) as store:
+        run_experiments(configs, store)
+    return reuse_share(db)
 
 
 def protocol_core_hours(cpu_s_per_eval: float, reused: float) -> float:

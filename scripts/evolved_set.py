@@ -27,33 +27,45 @@ from revolt.config import ExperimentConfig
 from revolt.executors import EvalTask
 from revolt.executors.cache import job_key
 from revolt.genotype import random_genotype, to_json
-from revolt.store import open_store
+from revolt.store import ExperimentRecord, Store, open_store
 
 
 def final_robots(db: Path, per_experiment: int) -> tuple[list[dict[str, str]], ExperimentConfig]:
     """Up to ``per_experiment`` distinct robots of each experiment's final populations,
-    and the config of the first experiment (for the random genotypes)."""
+    taken from the repetitions in turn, and the config of the first experiment (for the
+    random genotypes)."""
     rows: list[dict[str, str]] = []
     with open_store(db, create=False) as store:
         for experiment in store.experiments():
+            per_run = [
+                _distinct_final(store, experiment, run.id) for run in store.runs(experiment.id)
+            ]
             seen: set[str] = set()
-            for run in store.runs(experiment.id):
-                last = store.last_generation(run.id)
-                for row in [] if last is None else last[1]:
-                    task = EvalTask.of(experiment.config, row.genotype_json)
-                    key = job_key(task.job(task.develop()))
-                    if key in seen or len(seen) >= per_experiment:
+            for rank in range(max(map(len, per_run), default=0)):
+                for members in per_run:
+                    if rank >= len(members) or len(seen) >= per_experiment:
+                        continue
+                    key, row_id, genotype = members[rank]
+                    if key in seen:
                         continue
                     seen.add(key)
-                    rows.append(
-                        {
-                            "source": f"{experiment.name} final",
-                            "robot_id": row.id,
-                            "genotype": row.genotype_json,
-                        }
-                    )
+                    source = f"{experiment.name} final"
+                    rows.append({"source": source, "robot_id": row_id, "genotype": genotype})
         config = store.experiments()[0].config
     return rows, config
+
+
+def _distinct_final(
+    store: Store, experiment: ExperimentRecord, run_id: int
+) -> list[tuple[str, str, str]]:
+    """(key, id, genotype) of a run's last generation, one per distinct robot, in order."""
+    last = store.last_generation(run_id)
+    found: dict[str, tuple[str, str, str]] = {}
+    for row in [] if last is None else last[1]:
+        task = EvalTask.of(experiment.config, row.genotype_json)
+        key = job_key(task.job(task.develop()))
+        found.setdefault(key, (key, row.id, row.genotype_json))
+    return list(found.values())
 
 
 def main() -> None:
