@@ -33,7 +33,8 @@ import numpy as np
 from scipy import stats
 
 from revolt.config import ExperimentConfig, load_config
-from revolt.executors import EvalTask, expected_cost
+from revolt.executors import EvalTask
+from revolt.executors.task import expected_cost
 from revolt.experiment import run_experiments
 from revolt.sim import Job, Measures, SimSettings, simulate
 from revolt.sim.bullet import pb
@@ -209,14 +210,22 @@ def schedule_summary(
 def settings_study(
     config: ExperimentConfig, rows: Sequence[dict[str, str]]
 ) -> list[dict[str, Any]]:
-    """For each variant: CPU speed-up and how far speed and energy move from the defaults."""
-    baseline = _evaluate_all(config, rows)
-    table = []
+    """For each variant: CPU speed-up and how far speed and energy move from the defaults.
+
+    The defaults are timed before the variants and again after them, and the lesser CPU
+    counts, so that warming up and drifting load do not flatter a variant.
+    """
+    first = _evaluate_all(config, rows)
+    variants = {}
     for name, changes in VARIANTS.items():
         simulation = dataclasses.replace(config.simulation, **changes)
-        variant = _evaluate_all(dataclasses.replace(config, simulation=simulation), rows)
-        table.append({"setting": name, **_agreement(baseline, variant)})
-    return table
+        variants[name] = _evaluate_all(dataclasses.replace(config, simulation=simulation), rows)
+    last = _evaluate_all(config, rows)
+    # JSON text, so that NaN (an invalid robot's speed) equals itself.
+    if json.dumps([m.to_dict() for m in first[1]]) != json.dumps([m.to_dict() for m in last[1]]):
+        raise SystemExit("bench: the defaults gave different outcomes twice")
+    baseline = (min(first[0], last[0]), first[1])
+    return [{"setting": name, **_agreement(baseline, v)} for name, v in variants.items()]
 
 
 def _evaluate_all(
