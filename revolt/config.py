@@ -68,7 +68,13 @@ _RUN_KEYS: dict[str, type] = {"seed": int, "repetitions": int}
 LEGACY: dict[str, dict[str, Any]] = {
     "genotype": {"sensors": False, "mutation": "replace"},
     "body": {"limit_rule": "separate", "mount": "used", "back_slot": False, "layout": "flat"},
-    "simulation": {"servo": "position", "speed_time": "lifetime", "self_collision": False},
+    "simulation": {
+        "servo": "position",
+        "speed_time": "lifetime",
+        "self_collision": False,
+        "cone_friction": True,
+        "contact_threshold": 0.02,
+    },
     "evolution": {"tournament": "distinct", "parent_fitness": "formulation"},
 }
 

@@ -43,11 +43,14 @@ class SimSettings:
     let them pass through each other.
 
     ``engine`` is the physics engine (:data:`ENGINES`). Three settings are PyBullet's
-    own, at its defaults (``docs/PERFORMANCE.md`` measures what each costs and how much
-    it moves the outcomes): ``solver_iterations`` (``numSolverIterations``, 50),
-    ``cone_friction`` (friction cones; off is the cheaper pyramid approximation) and
-    ``contact_threshold`` (m, ``contactBreakingThreshold``: how close two shapes must be
-    to be treated as a contact). ``friction`` is the lateral friction of the ground and of
+    own (``docs/PERFORMANCE.md`` measures what each costs and how much it moves the
+    outcomes on evolved robots): ``solver_iterations`` (``numSolverIterations``, at
+    PyBullet's 50), ``cone_friction`` (friction cones, PyBullet's default; off is the
+    cheaper pyramid approximation) and ``contact_threshold`` (m,
+    ``contactBreakingThreshold``: how close two shapes must come to be a contact point).
+    Its default is 0.005 m, not PyBullet's 0.02 m (what revolt used before the setting
+    existed): 11% less CPU on evolved robots with the ranks of speed and energy unmoved
+    (Spearman 0.994 and 0.999). ``friction`` is the lateral friction of the ground and of
     every robot link. The robot starts at the origin, unrotated, with its lowest point
     ``drop_height`` (m) above the ground; settling counts toward speed.
 
@@ -78,7 +81,7 @@ class SimSettings:
     speed_time: str = "lifetime"
     self_collision: bool = True
     cone_friction: bool = True
-    contact_threshold: float = 0.02
+    contact_threshold: float = 0.005
 
     def __post_init__(self) -> None:
         _check_choice("engine", self.engine, ENGINES)
