@@ -52,7 +52,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "solver_iterations 20": {"solver_iterations": 20},
     "solver_iterations 10": {"solver_iterations": 10},
     "cone_friction off": {"cone_friction": False},
-    "contact_threshold 0.005": {"contact_threshold": 0.005},
+    "contact_threshold 0.02": {"contact_threshold": 0.02},  # PyBullet's own default
+    "contact_threshold 0.002": {"contact_threshold": 0.002},
 }
 
 
