@@ -43,11 +43,16 @@ class SimSettings:
     let them pass through each other.
 
     ``engine`` is the physics engine (:data:`ENGINES`): ``pybullet`` (the default) or
-    ``mujoco`` (the optional ``revolt[mujoco]``, five to six times the evaluations per
-    CPU-second; see docs/ENGINES.md). ``solver_iterations`` is PyBullet's
-    ``numSolverIterations`` (its default, 50; 10 runs 30-40% faster but changes the
-    physics); MuJoCo keeps its own solver defaults. ``friction`` is the lateral friction of
-    the ground and of every robot link. The robot starts at the origin, unrotated, with its
+    ``mujoco`` (the optional ``revolt[mujoco]``; see docs/ENGINES.md). Three settings are
+    PyBullet's own (``docs/PERFORMANCE.md`` measures what each costs and how much it moves
+    the outcomes on evolved robots), and MuJoCo keeps its own solver and contact defaults:
+    ``solver_iterations`` (``numSolverIterations``, at PyBullet's 50), ``cone_friction``
+    (friction cones, PyBullet's default; off is the cheaper pyramid approximation) and
+    ``contact_threshold`` (m, ``contactBreakingThreshold``: how close two shapes must come
+    to be a contact point). Its default is 0.005 m, not PyBullet's 0.02 m (what revolt used
+    before the setting existed): 11% less CPU on evolved robots with the ranks of speed and
+    energy unmoved (Spearman 0.994 and 0.999). ``friction`` is the lateral friction of the
+    ground and of every robot link. The robot starts at the origin, unrotated, with its
     lowest point ``drop_height`` (m) above the ground; settling counts toward speed.
 
     The last two fields are the physical bounds that catch simulator exploits, checked at
@@ -76,6 +81,8 @@ class SimSettings:
     servo_speed: float = 1.0
     speed_time: str = "lifetime"
     self_collision: bool = True
+    cone_friction: bool = True
+    contact_threshold: float = 0.005
 
     def __post_init__(self) -> None:
         _check_choice("engine", self.engine, ENGINES)
@@ -83,8 +90,10 @@ class SimSettings:
         _check_choice("speed_time", self.speed_time, SPEED_TIMES)
         _check_range("servo_gain", self.servo_gain, 0.0, 1000.0, "1/s")
         _check_range("servo_speed", self.servo_speed, 0.0, 1000.0, "rad/s")
-        if not isinstance(self.self_collision, bool):
-            raise ConfigError("self_collision", f"true or false (got {self.self_collision!r})")
+        for key in ("self_collision", "cone_friction"):
+            if not isinstance(getattr(self, key), bool):
+                raise ConfigError(key, f"true or false (got {getattr(self, key)!r})")
+        _check_range("contact_threshold", self.contact_threshold, 0.0, 1.0, "m")
         _check_range("duration", self.duration, 0.0, 3600.0, "s")
         _check_range("timestep", self.timestep, 1e-4, 0.05, "s")
         _check_rate("control_hz", self.control_hz, self.timestep)

@@ -404,6 +404,26 @@ class Store:
             )
         return stored[0]
 
+    def known_outcomes(self) -> list[tuple[str, Measures]]:
+        """Every stored evaluation that records its job key: ``(key, measures)``.
+
+        What a driver seeds its cache with, so that a robot simulated by an earlier run
+        of the database (with the same settings: they are part of the key) is not
+        simulated again. Evaluations stored before keys were recorded are left out.
+        """
+        extra = _evaluation_column("extra")
+        query = select(RobotModel, EvaluationModel).join(
+            EvaluationModel, _evaluation_column("robot_id") == RobotModel.id
+        )
+        known: list[tuple[str, Measures]] = []
+        with self._reading() as session:
+            for robot, evaluation in session.execute(query.where(extra.like('%"key"%'))):
+                row = _robot_row(robot, evaluation)
+                key = row.extra.get("key")
+                if isinstance(key, str):
+                    known.append((key, row.measures))
+        return known
+
     # --- overviews and frames --------------------------------------------------------------
 
     def runs_overview(self) -> list[RunOverview]:
@@ -547,15 +567,25 @@ def _evaluation_column(name: str) -> Any:
     return EvaluationModel.__table__.c[name]
 
 
+#: The key in ``extra`` that lists float measures stored as -0.0 (see _evaluation_values).
+_NEGATIVE_ZERO = "negative_zero"
+
+
 def _evaluation_values(row: RobotRow) -> dict[str, Any]:
     measures = row.measures
     values: dict[str, Any] = {name: float(getattr(measures, name)) for name in FLOAT_MEASURES}
     values.update({name: bool(getattr(measures, name)) for name in FLAG_MEASURES})
+    extra = dict(row.extra)
+    # SQLite keeps an integral REAL as an integer, which has no sign of zero: the measures
+    # that are -0.0 are named beside them, so they read back bit for bit.
+    negative = [name for name, v in values.items() if v == 0.0 and math.copysign(1.0, v) < 0]
+    if negative:
+        extra[_NEGATIVE_ZERO] = negative
     values.update(
         robot_id=row.id,
         failure=None if measures.failure is None else str(measures.failure),
         final_pose=json.dumps(_plain(measures.final_pose)),
-        extra=json.dumps(_plain(row.extra)),
+        extra=json.dumps(_plain(extra)),
     )
     return values
 
@@ -565,6 +595,9 @@ def _robot_row(robot: RobotModel, evaluation: EvaluationModel) -> RobotRow:
     for name in FLOAT_MEASURES:
         stored[name] = _nan_if_none(stored[name])
     stored["final_pose"] = json.loads(stored["final_pose"])
+    extra = json.loads(getattr(evaluation, "extra"))  # noqa: B009 (a derived column)
+    for name in extra.pop(_NEGATIVE_ZERO, []):
+        stored[name] = -0.0
     return RobotRow(
         id=robot.id,
         genotype_json=robot.genotype,
@@ -572,7 +605,7 @@ def _robot_row(robot: RobotModel, evaluation: EvaluationModel) -> RobotRow:
         born=robot.born,
         measures=Measures.from_dict(stored),
         descriptors=json.loads(robot.descriptors),
-        extra=json.loads(getattr(evaluation, "extra")),  # noqa: B009 (a derived column)
+        extra=extra,
     )
 
 
