@@ -1,8 +1,9 @@
 """The same robots in PyBullet and in MuJoCo: how their measures agree and what each costs.
 
-Robots: ``--random`` seeded random genotypes, and the final populations of every run in a
+Robots: ``--random`` seeded random genotypes, the final populations of every run in a
 revolt database (``--db``; for instance ``revolt evolve --config experiments.toml --profile
-quick --db /tmp/quick.db``, evolved on PyBullet), one per distinct genotype. Each robot is
+quick --db /tmp/quick.db``, evolved on PyBullet), one per distinct genotype, and the robots
+of a benchmark set file (``--set scripts/evolved.jsonl``). Each robot is
 developed and simulated with the protocol's settings on each engine (``--profile`` for
 PyBullet, ``--mujoco-profile`` for MuJoCo: 60 s, each engine's calibrated capacity), the
 engines interleaved robot by robot, alternating which goes first, so that a change in the
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import statistics
 import time
@@ -91,6 +93,14 @@ def evolved_robots(db: str) -> list[tuple[str, str]]:
     return [(robot_id, genotype) for genotype, robot_id in chosen.items()]
 
 
+def benchmark_set(path: Path) -> list[tuple[str, str, bool]]:
+    """The robots of a benchmark set file (``scripts/evolved.jsonl``: a first line that
+    says how it was made, then one robot a line), evolved unless their source is random."""
+    lines = path.read_text(encoding="utf-8").splitlines()[1:]
+    robots = [json.loads(line) for line in lines if line.strip()]
+    return [(r["robot_id"], r["genotype"], r["source"] != "random") for r in robots]
+
+
 def compare(
     name: str,
     genotype: str,
@@ -123,7 +133,7 @@ def compare(
     return Pair(name, evolved, joints, measures, cpu, os.getloadavg()[0])
 
 
-def summary(label: str, pairs: list[Pair]) -> None:
+def summary(label: str, pairs: list[Pair], dt: float) -> None:
     """Cost of each engine over ``pairs`` and how their measures agree."""
     simulated = [p for p in pairs if p.both_valid()]
     if not simulated:
@@ -136,6 +146,13 @@ def summary(label: str, pairs: list[Pair]) -> None:
         f"MuJoCo {cpu['mujoco'] / n:.4f}; evaluations per CPU-second "
         f"{n / cpu['pybullet']:.2f} vs {n / cpu['mujoco']:.1f}: "
         f"ratio {cpu['pybullet'] / cpu['mujoco']:.1f}"
+    )
+    steps = {e: sum(p.measures[e].lifetime for p in simulated) / dt for e in ENGINES}
+    rates = {e: steps[e] / cpu[e] for e in ENGINES}
+    print(
+        f"  simulated steps per CPU-second: PyBullet {rates['pybullet']:.0f}, MuJoCo "
+        f"{rates['mujoco']:.0f}: ratio {rates['mujoco'] / rates['pybullet']:.1f} (the runs "
+        "that ran dry stop at different times on each engine)"
     )
     ratios = sorted(p.cpu["pybullet"] / p.cpu["mujoco"] for p in simulated)
     loads = [p.load for p in simulated]
@@ -211,6 +228,7 @@ def main() -> None:
     parser.add_argument("--pybullet-capacity", type=float, help="override PyBullet's (J)")
     parser.add_argument("--mujoco-capacity", type=float, help="override MuJoCo's (J)")
     parser.add_argument("--db", help="revolt database to take evolved robots from")
+    parser.add_argument("--set", type=Path, help="a benchmark set file too (scripts/evolved.jsonl)")
     parser.add_argument("--random", type=int, default=100, help="random robots")
     parser.add_argument("--seed", type=int, default=2021, help="seed of the random robots")
     parser.add_argument("--repeats", type=int, default=1, help="timings per robot (least)")
@@ -221,6 +239,7 @@ def main() -> None:
     configs = settings_of(args.config, profiles, capacities)
     robots = [(n, g, False) for n, g in random_robots(configs["pybullet"], args.random, args.seed)]
     robots += [(n, g, True) for n, g in (evolved_robots(args.db) if args.db else [])]
+    robots += benchmark_set(args.set) if args.set else []
     warm_up()  # PyBullet is loaded now, without its banner, before bench imports it
     from bench import ForeignLoad  # scripts/bench.py, beside this script
 
@@ -236,10 +255,12 @@ def main() -> None:
             compare(name, genotype, configs, evolved, flip=k % 2 == 1, repeats=args.repeats)
             for k, (name, genotype, evolved) in enumerate(robots)
         ]
-    summary("random robots", [p for p in pairs if not p.evolved])
-    summary("evolved robots", [p for p in pairs if p.evolved])
-    summary("evolved robots with 8-10 joints", [p for p in pairs if p.evolved and p.joints >= 8])
-    summary("all robots", pairs)
+    dt = used["pybullet"].timestep
+    summary("random robots", [p for p in pairs if not p.evolved], dt)
+    summary("evolved robots", [p for p in pairs if p.evolved], dt)
+    big = [p for p in pairs if p.evolved and p.joints >= 8]
+    summary("evolved robots with 8-10 joints", big, dt)
+    summary("all robots", pairs, dt)
     if args.out is not None:
         figure(pairs, args.out / "engines.png", {e: used[e].capacity for e in ENGINES})
     print(f"load average at the end: {os.getloadavg()}")
