@@ -7,8 +7,9 @@
   on 2 workers, in the order they come and costliest first (list scheduling on their
   measured CPU costs, so the figure does not depend on the machine's load).
 - ``settings``: for each PyBullet setting that costs time, the speed-up against the
-  defaults and how much it moves the outcomes (Spearman rank correlations of speed and
-  energy, median relative change).
+  defaults (robot by robot, the settings in turn, twice, the lesser CPU of each) and how
+  much it moves the outcomes (Spearman rank correlations of speed and energy, median
+  relative change).
 - ``cost``: the share of robots the cache reused in a short ``repro``-like run (one
   repetition of both experiments, 5 s evaluations: reuse depends on the genotypes, not on
   the duration; or a finished database given with ``--reuse-db``) and what the paper's
@@ -209,31 +210,42 @@ def schedule_summary(
 
 
 def settings_study(
-    config: ExperimentConfig, rows: Sequence[dict[str, str]]
+    config: ExperimentConfig, rows: Sequence[dict[str, str]], repeats: int = 2
 ) -> list[dict[str, Any]]:
     """For each variant: CPU speed-up and how far speed and energy move from the defaults.
 
-    The defaults are timed before the variants and again after them, and the lesser CPU
-    counts, so that warming up and drifting load do not flatter a variant.
+    Robot by robot, the defaults and every variant are simulated in turn, ``repeats``
+    times with the order rotated, and each one's least CPU counts: load that comes and
+    goes then falls on all settings alike instead of on whichever ran at the time.
     """
-    first = _evaluate_all(config, rows)
-    variants = {}
+    settings = {"defaults": config.simulation}
     for name, changes in VARIANTS.items():
-        simulation = dataclasses.replace(config.simulation, **changes)
-        variants[name] = _evaluate_all(dataclasses.replace(config, simulation=simulation), rows)
-    last = _evaluate_all(config, rows)
-    # JSON text, so that NaN (an invalid robot's speed) equals itself.
-    if json.dumps([m.to_dict() for m in first[1]]) != json.dumps([m.to_dict() for m in last[1]]):
-        raise SystemExit("bench: the defaults gave different outcomes twice")
-    baseline = (min(first[0], last[0]), first[1])
-    return [{"setting": name, **_agreement(baseline, v)} for name, v in variants.items()]
+        settings[name] = dataclasses.replace(config.simulation, **changes)
+    names = list(settings)
+    cpu = {name: 0.0 for name in names}
+    outcomes: dict[str, list[Measures]] = {name: [] for name in names}
+    for index, row in enumerate(rows):
+        best: dict[str, float] = {}
+        for repeat in range(repeats):
+            shift = (index + repeat) % len(names)
+            for name in names[shift:] + names[:shift]:
+                spent, measures = _timed(
+                    dataclasses.replace(config, simulation=settings[name]), row
+                )
+                best[name] = min(best.get(name, math.inf), spent)
+                if repeat == 0:
+                    outcomes[name].append(measures)
+        for name in names:
+            cpu[name] += best[name]
+    base = (cpu["defaults"], outcomes["defaults"])
+    return [{"setting": name, **_agreement(base, (cpu[name], outcomes[name]))} for name in VARIANTS]
 
 
-def _evaluate_all(
-    config: ExperimentConfig, rows: Sequence[dict[str, str]]
-) -> tuple[float, list[Measures]]:
+def _timed(config: ExperimentConfig, row: dict[str, str]) -> tuple[float, Measures]:
+    """CPU seconds of one evaluation (develop, URDF, simulation) and its measures."""
     started = time.process_time()
-    measures = [simulate(job) for job, _ in jobs(config, rows)]
+    ((job, _),) = jobs(config, [row])
+    measures = simulate(job)
     return time.process_time() - started, measures
 
 
