@@ -6,7 +6,7 @@ The file has three kinds of tables (see ``experiments.toml`` at the top of the r
   settings class: ``evolution``, ``genotype``, ``body``, ``simulation``, ``executor``);
 - ``[experiments.NAME]``: one per experiment; ``formulation``, ``weights``,
   ``energy_limit`` and ``seed_from`` go into the evolution settings, and any section may
-  be overridden;
+  be overridden; ``optional = true`` runs it only when it is named (``--experiment``);
 - ``[profiles.NAME]``: a scale-down applied to every experiment (``quick``, ``tiny``).
 
 Layers are applied in that order, then the caller's ``overrides`` (the CLI's ``--seed``,
@@ -178,7 +178,8 @@ def load_config(
     for name in all_experiments:
         check_name(name)
 
-    selected = _select(all_experiments, experiments)
+    optional = {name for name, raw in all_experiments.items() if _is_optional(name, raw)}
+    selected = _select(all_experiments, experiments, optional)
     # The whole file is checked, not only what this call selects: a typo in another
     # profile or experiment is reported now rather than on the day it is used.
     profile_layers = {name: _profile_layer(profiles, name) for name in _profile_names(profiles)}
@@ -238,9 +239,22 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(str(path), f"invalid TOML: {exc}") from None
 
 
-def _select(available: Mapping[str, Any], wanted: Sequence[str] | None) -> list[str]:
+def _is_optional(name: str, raw: Any) -> bool:
+    """Whether an experiment runs only when asked for by name (``optional = true``)."""
+    value = as_table(raw, f"experiments.{name}").get("optional", False)
+    if not isinstance(value, bool):
+        raise ConfigError(f"{experiment_key(name)}.optional", f"true or false (got {value!r})")
+    return value
+
+
+def _select(
+    available: Mapping[str, Any], wanted: Sequence[str] | None, optional: set[str]
+) -> list[str]:
     if wanted is None or len(wanted) == 0:
-        return list(available)
+        chosen = [name for name in available if name not in optional]
+        if not chosen:
+            raise ConfigError("experiment", "every experiment is optional: name one")
+        return chosen
     allowed = ", ".join(available)
     for name in wanted:
         if name not in available:
@@ -264,6 +278,7 @@ def _profile_layer(profiles: Mapping[str, Any], profile: str) -> _Layer:
 def _experiment_layer(name: str, raw: Any) -> _Layer:
     path = f"experiments.{name}"
     table = dict(as_table(raw, path))
+    table.pop("optional", None)  # which experiments run, not how: see _is_optional
     shortcuts = {key: table.pop(key) for key in _EVOLUTION_SHORTCUTS if key in table}
     layer = _Layer(path)
     layer.add_table(table, extra_keys=_EVOLUTION_SHORTCUTS)

@@ -185,3 +185,21 @@ def test_settings_from_table_checks_generic_field_types() -> None:
             settings_from_table(_Stand, table, "s")
         assert caught.value.key == key
         assert problem in caught.value.problem
+
+
+def test_an_optional_experiment_runs_only_when_named(tmp_path: Path) -> None:
+    path = tmp_path / "e.toml"
+    path.write_text(
+        '[experiments.baseline]\nformulation = "speed"\n'
+        '[experiments.extra]\nformulation = "weighted"\noptional = true\n'
+    )
+    assert [c.name for c in load_config(path)] == ["baseline"]
+    named = load_config(path, experiments=["extra"])
+    assert [c.name for c in named] == ["extra"]
+    assert "optional" not in json.dumps(named[0].science_dict())
+    path.write_text('[experiments.extra]\noptional = "yes"\n')
+    with pytest.raises(ConfigError, match=r"experiments\.extra\.optional: true or false"):
+        load_config(path)
+    path.write_text("[experiments.extra]\noptional = true\n")
+    with pytest.raises(ConfigError, match="every experiment is optional"):
+        load_config(path)
