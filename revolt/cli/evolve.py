@@ -25,7 +25,7 @@ from revolt.store import DEFAULT_STALE_AFTER
     "--experiment",
     "experiments",
     multiple=True,
-    help="Run only this experiment (repeatable). Default: all of them.",
+    help="Run only this experiment (repeatable). Default: all but the optional ones.",
 )
 @db_option
 @workers_option
