@@ -15,12 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from revolt.body import Robot
 from revolt.config import ExperimentConfig
 from revolt.errors import ConfigError, RevoltError
 from revolt.executors import EvalTask, Executor, evaluate_tasks
 from revolt.genotype import Genotype, random_genotype, to_json
-from revolt.sim.collisions import first_overlap
+from revolt.sim.engine import refused
 
 PAPER_RATIO = 10.0 / 12.0  # the paper's capacity over the mean use of a maximum-size robot
 UNLIMITED = 1e6  # J: far more than any robot can use in a run, so no run ends early
@@ -96,7 +95,7 @@ def maximum_size_genotypes(
         task = EvalTask.of(config, to_json(genotype))
         robot = task.develop()
         body = robot.body
-        if body.joints == wanted and not _refused(task, robot):
+        if body.joints == wanted and refused(task.job(robot)) is None:
             found.append((body.bricks, draw, genotype))
         if len(found) >= 4 * samples:
             break
@@ -106,11 +105,6 @@ def maximum_size_genotypes(
         )
     found.sort(key=lambda item: (-item[0], item[1]))
     return [genotype for _, _, genotype in found[:samples]]
-
-
-def _refused(task: EvalTask, robot: Robot) -> bool:
-    """Whether the simulation would discard the body at birth (its parts overlap)."""
-    return task.simulation.self_collision and first_overlap(task.job(robot).urdf) is not None
 
 
 def calibrate(config: ExperimentConfig, samples: int, seed: int, executor: Executor) -> Calibration:

@@ -151,19 +151,26 @@ def test_the_heartbeat_keeps_a_lease_fresh_while_held(url: str, run_in: tuple[St
 
 @pytest.fixture(scope="module")
 def config(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The tiny profile with 30 generations: long enough for a second driver to meet it."""
+    """The tiny profile with 30 generations of 6 s evaluations: long enough for a second
+    driver to meet it."""
     text_ = (REPO / "experiments.toml").read_text()
     marker = "[profiles.tiny.evolution]\nmu = 4\nlam = 4\ngenerations = 2"
     assert marker in text_
     path = tmp_path_factory.mktemp("lease-cfg") / "experiments.toml"
-    path.write_text(text_.replace(marker, marker[:-1] + "30"))
+    longer = "[profiles.tiny.simulation]\nduration = 2.0"
+    assert longer in text_
+    text_ = text_.replace(marker, marker[:-1] + "30").replace(longer, longer[:-3] + "6.0")
+    path.write_text(text_)
     return path
 
 
 def driver(config: Path, db: str, *extra: str) -> list[str]:
+    # Without the cache, so that every generation takes its evaluations' time: the tiny
+    # run's clones would otherwise end it before a second driver has started.
     return [
         sys.executable, "-m", "revolt", "evolve", "--config", str(config), "--profile", "tiny",
-        "--experiment", "baseline", "--db", db, "--quiet", "--workers", "1", *extra,
+        "--experiment", "baseline", "--db", db, "--quiet", "--workers", "1", "--no-cache",
+        *extra,
     ]  # fmt: skip
 
 
