@@ -171,7 +171,7 @@ BAD_CONFIGS = [
     ("[protocol.body]", "[protocol.bodyy]", "bodyy"),
     ("repetitions = 10", "repetitions = 1.5", "repetitions"),
     ('kind = "pool"', 'kind = "slurm"', "kind"),
-    ("capacity = 3.49", "capacity = 0.0", "capacity"),
+    ("capacity = 3.47", "capacity = 0.0", "capacity"),
     ("seed = 2021", "seed = -3", "seed"),
     ("mu = 100", "mu = [", "line"),
 ]

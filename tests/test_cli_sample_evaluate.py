@@ -75,7 +75,7 @@ def test_settings_can_come_from_an_experiment_of_the_config() -> None:
     # tiny: 2 s runs, at most 4 joints, the calibrated capacity
     assert report["lifetime"] == expected.lifetime <= 2.0
     assert report["joints"] == robot.body.joints <= 4
-    assert report["energy"] + report["remaining_charge"] == pytest.approx(3.49)
+    assert report["energy"] + report["remaining_charge"] == pytest.approx(3.47)
     assert report["speed"] == expected.speed
     code, output = run("--seed", "5", "--config", "missing.toml")
     assert code == 2 and "missing.toml" in output

@@ -42,7 +42,7 @@ def test_paper_profile_is_the_papers_protocol() -> None:
         assert (simulation.duration, simulation.timestep, simulation.capacity) == (
             60.0,
             0.005,
-            3.49,  # calibrated for PyBullet at the paper's ratio (experiments.toml)
+            3.47,  # calibrated for PyBullet at the paper's ratio (experiments.toml)
         )
         assert (simulation.control_hz, simulation.sample_hz, simulation.power) == (
             8.0,
@@ -66,7 +66,7 @@ def test_profiles_scale_the_protocol_down() -> None:
         assert config.repetitions == 1 and config.simulation.duration == 2.0
         assert config.body == BodySettings(max_joints=4, max_bricks=4)
         # What the profile does not touch stays the protocol's.
-        assert config.simulation.capacity == 3.49 and config.evolution.tournament_k == 4
+        assert config.simulation.capacity == 3.47 and config.evolution.tournament_k == 4
     assert all(c.evolution.mu == 12 and c.simulation.duration == 15.0 for c in quick)
     assert all(c.simulation.capacity == 0.87 for c in quick)
     assert [c.formulation for c in tiny] == [c.formulation for c in paper]
