@@ -9,7 +9,7 @@ import math
 import subprocess
 import sys
 import xml.etree.ElementTree as ElementTree
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +20,7 @@ pytest.importorskip("revolt.sim.mujoco_engine")
 
 import mujoco
 from click.testing import CliRunner
+from recorders import Log
 
 from revolt.body import BodySettings, Robot, develop, to_urdf
 from revolt.brain import Brain, Oscillator
@@ -29,12 +30,9 @@ from revolt.genotype import GenotypeSettings, from_text, random_genotype
 from revolt.replay import TrajectoryRecorder, VideoRecorder
 from revolt.sim import (
     ENGINES,
-    ControlState,
     Job,
     Measures,
-    Pose,
     Recorder,
-    Scene,
     SimSettings,
     engine_version,
     get_engine,
@@ -51,24 +49,6 @@ LIMITS = BodySettings()
 # A random genotype (seed 13) that develops into a 9-joint robot which moves a lot.
 MOVER_SEED = 13
 BLOCK = PERIODS_PER_BLOCK * SHORT.control_every  # physics steps between two meter runs
-
-
-class Log:
-    """A recorder that keeps everything the simulation reports."""
-
-    def __init__(self) -> None:
-        self.controls: list[tuple[float, Pose, list[float], float, float]] = []
-        self.steps: list[tuple[float, list[float], list[float], float]] = []
-
-    def on_control(self, state: ControlState, scene: Scene) -> None:
-        s = state
-        self.controls.append((s.t, s.pose, list(s.joint_angles), s.power, s.charge))
-        assert scene.joint_angles() == s.joint_angles and scene.core_pose() == s.pose
-
-    def on_step(
-        self, t: float, torques: Sequence[float], velocities: Sequence[float], energy: float
-    ) -> None:
-        self.steps.append((t, list(torques), list(velocities), energy))
 
 
 def random_robot(seed: int) -> Robot:

@@ -5,10 +5,11 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
 import numpy as np
 import pytest
+from recorders import Log
 
 from revolt.body import BodySettings, Robot, develop, to_urdf
 from revolt.brain import Brain, Oscillator
@@ -22,7 +23,7 @@ from revolt.genotype import (
     random_genotype,
     to_json,
 )
-from revolt.sim import ControlState, Job, Measures, Pose, Recorder, Scene, SimSettings, simulate
+from revolt.sim import Job, Measures, Recorder, SimSettings, simulate
 from revolt.sim.bullet import pb
 from revolt.sim.collisions import first_overlap
 from revolt.sim.collisions import parts as collision_parts
@@ -33,24 +34,6 @@ LIMITS = BodySettings()
 # A random genotype (seed 13) that develops into a 9-joint robot (the most the original's
 # counting allows under the paper's limit of 10) which moves a lot.
 MOVER_SEED = 13
-
-
-class Log:
-    """A recorder that keeps everything the simulation reports."""
-
-    def __init__(self) -> None:
-        self.controls: list[tuple[float, Pose, list[float], float, float]] = []
-        self.steps: list[tuple[float, list[float], list[float], float]] = []
-
-    def on_control(self, state: ControlState, scene: Scene) -> None:
-        s = state
-        self.controls.append((s.t, s.pose, list(s.joint_angles), s.power, s.charge))
-        assert scene.joint_angles() == s.joint_angles and scene.core_pose() == s.pose
-
-    def on_step(
-        self, t: float, torques: Sequence[float], velocities: Sequence[float], energy: float
-    ) -> None:
-        self.steps.append((t, list(torques), list(velocities), energy))
 
 
 def run(robot: Robot, settings: SimSettings, recorder: Recorder | None = None) -> Measures:

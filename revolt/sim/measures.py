@@ -6,9 +6,19 @@ import math
 from collections.abc import Iterable, Sequence
 
 from revolt.measures import REST_POSE, Measures, Pose
+from revolt.sim.battery import discharge
 from revolt.sim.settings import SimSettings
 
-__all__ = ["Measures", "Pose", "balance", "exploit", "failed", "speed_cm_s", "speed_seconds"]
+__all__ = [
+    "Measures",
+    "Pose",
+    "balance",
+    "completed",
+    "exploit",
+    "failed",
+    "speed_cm_s",
+    "speed_seconds",
+]
 
 
 def failed(
@@ -28,6 +38,32 @@ def failed(
         valid=False,
         failure=reason,
         final_pose=final_pose,
+    )
+
+
+def completed(
+    settings: SimSettings,
+    start: Pose,
+    end: Pose,
+    lifetime: float,
+    work: float,
+    depleted: bool,
+    tilts: tuple[Sequence[float], Sequence[float]],
+) -> Measures:
+    """Measures of a valid run: every engine ends its episode here.
+
+    ``work`` is the energy the servos demanded (J), capped by the battery; ``tilts`` are
+    the sampled rolls and pitches of the core.
+    """
+    energy, remaining, _ = discharge(settings.capacity, work)
+    return Measures(
+        speed=speed_cm_s(start, end, speed_seconds(settings, lifetime)),
+        remaining_charge=remaining,
+        energy=energy,
+        balance=balance(*tilts),
+        lifetime=lifetime,
+        depleted=depleted,
+        final_pose=end,
     )
 
 

@@ -36,9 +36,8 @@ from mujoco import rollout
 from revolt.brain import Brain
 from revolt.errors import RevoltError
 from revolt.measures import Measures, Pose
-from revolt.sim.battery import discharge
 from revolt.sim.engine import Job, refused
-from revolt.sim.measures import balance, exploit, failed, speed_cm_s, speed_seconds
+from revolt.sim.measures import completed, exploit, failed
 from revolt.sim.mujoco_model import Robot, compile_robot
 from revolt.sim.mujoco_scene import MujocoScene, core_pose
 from revolt.sim.recording import ControlState, Recorder
@@ -212,16 +211,9 @@ class _Episode:
             return failed(reason, s.capacity, lifetime, self.last_pose)
         if not self.rolls:
             self._sample(final)
-        energy, remaining, _ = discharge(s.capacity, end.work * s.timestep)
-        return Measures(
-            speed=speed_cm_s(self.start, self.last_pose, speed_seconds(s, lifetime)),
-            remaining_charge=remaining,
-            energy=energy,
-            balance=balance(self.rolls, self.pitches),
-            lifetime=lifetime,
-            depleted=end.depleted,
-            final_pose=self.last_pose,
-        )
+        work = end.work * s.timestep
+        tilts = (self.rolls, self.pitches)
+        return completed(s, self.start, self.last_pose, lifetime, work, end.depleted, tilts)
 
     def _check(self, state: Array, commanded: bool) -> tuple[str | None, Pose]:
         """An exploit reason for a state (or None), and the core's pose in it.

@@ -24,10 +24,10 @@ import numpy as np
 
 from revolt.errors import RevoltError
 from revolt.measures import Measures, Pose
-from revolt.sim.battery import discharge, make_meter
+from revolt.sim.battery import make_meter
 from revolt.sim.bullet import pb, silenced
 from revolt.sim.engine import Job, refused, scratch_dir
-from revolt.sim.measures import balance, exploit, failed, speed_cm_s, speed_seconds
+from revolt.sim.measures import completed, exploit, failed
 from revolt.sim.recording import Camera, ControlState, Frame, Recorder
 from revolt.sim.settings import SimSettings
 
@@ -326,16 +326,8 @@ class _Episode:
             return failed(reason, s.capacity, lifetime, self.last_pose)
         if not self.rolls:
             self._sample()
-        energy, remaining, _ = discharge(s.capacity, work)
-        return Measures(
-            speed=speed_cm_s(self.start, self.last_pose, speed_seconds(s, lifetime)),
-            remaining_charge=remaining,
-            energy=energy,
-            balance=balance(self.rolls, self.pitches),
-            lifetime=lifetime,
-            depleted=depleted,
-            final_pose=self.last_pose,
-        )
+        tilts = (self.rolls, self.pitches)
+        return completed(s, self.start, self.last_pose, lifetime, work, depleted, tilts)
 
     def _loop(self, recorder: Recorder | None) -> tuple[int, float, bool, str | None]:
         """The hot loop: step, drain the battery, sample the tilt, watch for exploits.
