@@ -8,7 +8,6 @@ import os
 import shutil
 import sqlite3
 import subprocess
-import uuid
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import closing
 from dataclasses import dataclass
@@ -17,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from sqlalchemy import create_engine, text
+from helpers import fresh_pg_database
 from sqlalchemy.engine import make_url
 
 from revolt.body import BodySettings, descriptors, develop
@@ -188,17 +187,7 @@ def pg_database() -> Iterator[str]:
     admin_url = os.environ.get("REVOLT_TEST_PG_URL")
     if not admin_url:
         pytest.skip("REVOLT_TEST_PG_URL is not set: no PostgreSQL server to test against")
-    admin = make_url(admin_url)
-    name = f"revolt_test_{uuid.uuid4().hex[:12]}"
-    engine = create_engine(admin, isolation_level="AUTOCOMMIT")
-    try:
-        with engine.connect() as connection:
-            connection.execute(text(f'CREATE DATABASE "{name}"'))
-        yield admin.set(database=name).render_as_string(hide_password=False)
-        with engine.connect() as connection:
-            connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
-    finally:
-        engine.dispose()
+    yield from fresh_pg_database(make_url(admin_url))
 
 
 @pytest.fixture(scope="session")

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import tiny_variant
 from sqlalchemy import create_engine, text
 from sqlalchemy.engine import Engine
 
@@ -153,15 +154,7 @@ def test_the_heartbeat_keeps_a_lease_fresh_while_held(url: str, run_in: tuple[St
 def config(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The tiny profile with 30 generations of 6 s evaluations: long enough for a second
     driver to meet it."""
-    text_ = (REPO / "experiments.toml").read_text()
-    marker = "[profiles.tiny.evolution]\nmu = 4\nlam = 4\ngenerations = 2"
-    assert marker in text_
-    path = tmp_path_factory.mktemp("lease-cfg") / "experiments.toml"
-    longer = "[profiles.tiny.simulation]\nduration = 2.0"
-    assert longer in text_
-    text_ = text_.replace(marker, marker[:-1] + "30").replace(longer, longer[:-3] + "6.0")
-    path.write_text(text_)
-    return path
+    return tiny_variant(tmp_path_factory.mktemp("lease-cfg"), generations=30, duration=6.0)
 
 
 def driver(config: Path, db: str, *extra: str) -> list[str]:

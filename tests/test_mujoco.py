@@ -20,7 +20,7 @@ pytest.importorskip("revolt.sim.mujoco_engine")
 
 import mujoco
 from click.testing import CliRunner
-from recorders import Log
+from helpers import Log
 
 from revolt.body import BodySettings, Robot, develop, to_urdf
 from revolt.brain import Brain, Oscillator

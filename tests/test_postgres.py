@@ -11,15 +11,14 @@ import io
 import os
 import subprocess
 import sys
-import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
 import pandas as pd
 import pytest
 from click.testing import CliRunner
-from sqlalchemy import create_engine, text
-from sqlalchemy.engine import URL, make_url
+from helpers import fresh_pg_database
+from sqlalchemy.engine import make_url
 
 from revolt.cli import cli
 from revolt.store import open_store
@@ -31,25 +30,11 @@ CONFIG = REPO / "experiments.toml"
 PG_URL = os.environ.get("REVOLT_TEST_PG_URL")
 
 
-def _fresh_database(admin: URL) -> Iterator[str]:
-    """Create an empty database beside ``admin``'s, yield its URL, drop it afterwards."""
-    name = f"revolt_test_{uuid.uuid4().hex[:12]}"
-    engine = create_engine(admin, isolation_level="AUTOCOMMIT")
-    try:
-        with engine.connect() as connection:
-            connection.execute(text(f'CREATE DATABASE "{name}"'))
-        yield admin.set(database=name).render_as_string(hide_password=False)
-        with engine.connect() as connection:
-            connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
-    finally:
-        engine.dispose()
-
-
 @pytest.fixture(scope="module")
 def pg_url() -> Iterator[str]:
     if not PG_URL:
         pytest.skip("REVOLT_TEST_PG_URL is not set: no PostgreSQL server to test against")
-    yield from _fresh_database(make_url(PG_URL))
+    yield from fresh_pg_database(make_url(PG_URL))
 
 
 def evolve_command(db: str, experiment: str) -> list[str]:
@@ -104,10 +89,15 @@ def test_two_drivers_at_once_give_the_sqlite_results(evolved: tuple[str, Path]) 
 
 
 def untimed(runs_output: str) -> list[list[str]]:
-    """The cells of `revolt runs` without the start and finish times."""
+    """The cells of `revolt runs` without the start and finish times and the share reused.
+
+    What the cache reused depends on what the database held when each driver started
+    (two drivers at once here, one after the other for the SQLite twin), not on results.
+    """
     header, *rows = (line.split("\t") for line in runs_output.strip().splitlines())
-    keep = [i for i, name in enumerate(header) if name not in ("started", "finished")]
-    assert len(keep) == len(header) - 2, header
+    history = ("started", "finished", "reused")
+    keep = [i for i, name in enumerate(header) if name not in history]
+    assert len(keep) == len(header) - len(history), header
     return [[cells[i] for i in keep] for cells in (header, *rows)]
 
 

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from click.testing import CliRunner
+from helpers import tiny_variant
 
 from revolt.cli import cli
 from revolt.store import open_store
@@ -25,12 +26,7 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def config(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The tiny profile with more generations, so that a kill lands mid-run."""
-    text = (REPO / "experiments.toml").read_text()
-    marker = "[profiles.tiny.evolution]\nmu = 4\nlam = 4\ngenerations = 2"
-    assert marker in text
-    path = tmp_path_factory.mktemp("cfg") / "experiments.toml"
-    path.write_text(text.replace(marker, marker[:-1] + "6"))
-    return path
+    return tiny_variant(tmp_path_factory.mktemp("cfg"), generations=6)
 
 
 def evolve_args(config: Path, db: Path, *extra: str) -> list[str]:

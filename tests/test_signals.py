@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from helpers import tiny_variant
 
 from revolt.store import open_store
 
@@ -26,12 +27,7 @@ TERMINATED = (
 @pytest.fixture(scope="module")
 def config(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The tiny profile with more generations, so that the signal lands mid-run."""
-    text = (REPO / "experiments.toml").read_text()
-    marker = "[profiles.tiny.evolution]\nmu = 4\nlam = 4\ngenerations = 2"
-    assert marker in text
-    path = tmp_path_factory.mktemp("cfg") / "experiments.toml"
-    path.write_text(text.replace(marker, marker[:-1] + "6"))
-    return path
+    return tiny_variant(tmp_path_factory.mktemp("cfg"), generations=6)
 
 
 def command(config: Path, db: Path, *extra: str) -> list[str]:

@@ -9,7 +9,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-from recorders import Log
+from helpers import Log
 
 from revolt.body import BodySettings, Robot, develop, to_urdf
 from revolt.brain import Brain, Oscillator

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import tiny_variant
 
 REPO = Path(__file__).resolve().parents[1]
 TERMINATED = (
@@ -27,12 +28,7 @@ TERMINATED = (
 @pytest.fixture(scope="module")
 def config(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The tiny profile with 120 s evaluations: each keeps a worker busy for seconds."""
-    text = (REPO / "experiments.toml").read_text()
-    marker = "[profiles.tiny.simulation]\nduration = 2.0"
-    assert marker in text
-    path = tmp_path_factory.mktemp("cfg") / "experiments.toml"
-    path.write_text(text.replace(marker, "[profiles.tiny.simulation]\nduration = 120.0"))
-    return path
+    return tiny_variant(tmp_path_factory.mktemp("cfg"), duration=120.0)
 
 
 def start(config: Path, db: Path, session: bool = False) -> subprocess.Popen[str]:

@@ -1,0 +1,65 @@
+"""What several test modules share: a recording recorder, variants of the tiny profile,
+and fresh PostgreSQL databases."""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+from sqlalchemy import URL, create_engine, text
+
+from revolt.sim import ControlState, Pose, Scene
+
+
+class Log:
+    """A recorder that keeps everything the simulation reports."""
+
+    def __init__(self) -> None:
+        self.controls: list[tuple[float, Pose, list[float], float, float]] = []
+        self.steps: list[tuple[float, list[float], list[float], float]] = []
+
+    def on_control(self, state: ControlState, scene: Scene) -> None:
+        s = state
+        self.controls.append((s.t, s.pose, list(s.joint_angles), s.power, s.charge))
+        assert scene.joint_angles() == s.joint_angles and scene.core_pose() == s.pose
+
+    def on_step(
+        self, t: float, torques: Sequence[float], velocities: Sequence[float], energy: float
+    ) -> None:
+        self.steps.append((t, list(torques), list(velocities), energy))
+
+
+REPO = Path(__file__).resolve().parents[1]
+TINY_GENERATIONS = "[profiles.tiny.evolution]\nmu = 4\nlam = 4\ngenerations = 2"
+TINY_DURATION = "[profiles.tiny.simulation]\nduration = 2.0"
+
+
+def tiny_variant(
+    folder: Path, generations: int | None = None, duration: float | None = None
+) -> Path:
+    """experiments.toml with the tiny profile's generations or episode length changed,
+    written into ``folder``: long enough runs for a signal or a second driver to meet."""
+    text_ = (REPO / "experiments.toml").read_text()
+    assert TINY_GENERATIONS in text_ and TINY_DURATION in text_
+    if generations is not None:
+        text_ = text_.replace(TINY_GENERATIONS, TINY_GENERATIONS[:-1] + str(generations))
+    if duration is not None:
+        text_ = text_.replace(TINY_DURATION, TINY_DURATION[:-3] + repr(float(duration)))
+    path = folder / "experiments.toml"
+    path.write_text(text_)
+    return path
+
+
+def fresh_pg_database(admin: URL) -> Iterator[str]:
+    """Create an empty database beside ``admin``'s, yield its URL, drop it afterwards."""
+    name = f"revolt_test_{uuid.uuid4().hex[:12]}"
+    engine = create_engine(admin, isolation_level="AUTOCOMMIT")
+    try:
+        with engine.connect() as connection:
+            connection.execute(text(f'CREATE DATABASE "{name}"'))
+        yield admin.set(database=name).render_as_string(hide_password=False)
+        with engine.connect() as connection:
+            connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+    finally:
+        engine.dispose()
