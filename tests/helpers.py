@@ -33,6 +33,11 @@ class Log:
 REPO = Path(__file__).resolve().parents[1]
 TINY_GENERATIONS = "[profiles.tiny.evolution]\nmu = 4\nlam = 4\ngenerations = 2"
 TINY_DURATION = "[profiles.tiny.simulation]\nduration = 2.0"
+#: What `revolt evolve` prints when SIGTERM stops it.
+TERMINATED = (
+    "Terminated: every committed generation is kept; "
+    "run the same command with --resume to continue.\n"
+)
 
 
 def tiny_variant(

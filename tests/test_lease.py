@@ -29,8 +29,6 @@ from sqlalchemy.engine import Engine
 from revolt.errors import LeaseLost, RunBusy
 from revolt.store import RobotRow, Store, open_store
 
-REPO = Path(__file__).resolve().parents[1]
-
 
 @pytest.fixture(params=["sqlite", pytest.param("postgres", marks=pytest.mark.postgres)])
 def url(request: pytest.FixtureRequest, tmp_path: Path) -> str:

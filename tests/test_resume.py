@@ -20,8 +20,6 @@ from helpers import tiny_variant
 from revolt.cli import cli
 from revolt.store import open_store
 
-REPO = Path(__file__).resolve().parents[1]
-
 
 @pytest.fixture(scope="module")
 def config(tmp_path_factory: pytest.TempPathFactory) -> Path:

@@ -13,15 +13,11 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from helpers import tiny_variant
+from helpers import TERMINATED, tiny_variant
 
 from revolt.store import open_store
 
 REPO = Path(__file__).resolve().parents[1]
-TERMINATED = (
-    "Terminated: every committed generation is kept; "
-    "run the same command with --resume to continue.\n"
-)
 
 
 @pytest.fixture(scope="module")

@@ -16,13 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import tiny_variant
-
-REPO = Path(__file__).resolve().parents[1]
-TERMINATED = (
-    "Terminated: every committed generation is kept; "
-    "run the same command with --resume to continue.\n"
-)
+from helpers import TERMINATED, tiny_variant
 
 
 @pytest.fixture(scope="module")

@@ -52,16 +52,9 @@ LINE_COLUMNS = (
     "speed",
     "remaining_charge",
 )
-#: The line's columns that the figure's CSV adds to each ancestor on the line.
-BIRTH_COLUMNS = (
-    "operator",
-    "mutated_rules",
-    "inherited",
-    "body",
-    "kept_from",
-    "body_change",
-    "brain",
-)
+#: The line's columns that the figure's CSV adds to each ancestor on the line: how it was
+#: born, not who it is or how it did.
+BIRTH_COLUMNS = LINE_COLUMNS[LINE_COLUMNS.index("operator") : LINE_COLUMNS.index("speed")]
 
 
 @dataclass(frozen=True)
