@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import bench_evolved
+import engines
 import numpy as np
 import pybullet as pb
 
@@ -341,12 +342,46 @@ def settings_part(args: argparse.Namespace) -> dict[str, Any]:
     return {"settings_study": table, "foreign_cpus_settings": round(load.cpus, 2)}
 
 
+def engines_part(args: argparse.Namespace) -> dict[str, Any]:
+    """The evolved set on both engines in one run, robot by robot, taking turns."""
+    configs = engines.settings_of(
+        REPO / "experiments.toml",
+        {"pybullet": "paper", "mujoco": "paper-mujoco"},
+        {"pybullet": None, "mujoco": None},
+    )
+    robots = engines.benchmark_set(args.set)
+    with ForeignLoad() as load:
+        pairs = [
+            engines.compare(name, genotype, configs, evolved, flip=k % 2 == 1)
+            for k, (name, genotype, evolved) in enumerate(robots)
+        ]
+    result: dict[str, Any] = {}
+    for label, chosen in (("", pairs), ("_8_10", [p for p in pairs if p.joints >= 8])):
+        cpu = {e: sum(p.cpu[e] for p in chosen) / len(chosen) for e in engines.ENGINES}
+        ratio = cpu["pybullet"] / cpu["mujoco"]
+        print(
+            f"engines  {'all' if not label else '8-10 joints'}: {len(chosen)} robots, "
+            f"PyBullet {cpu['pybullet']:.3f}, MuJoCo {cpu['mujoco']:.3f} CPU s per evaluation: "
+            f"MuJoCo {ratio:.2f} times the evaluations per CPU-second "
+            f"(other programs busy on {load.cpus:.2f} CPUs)",
+            file=sys.stderr,
+        )
+        result[f"mujoco_cpu_s_per_eval{label}"] = round(cpu["mujoco"], 4)
+        result[f"mujoco_speedup_evolved{label}"] = round(ratio, 2)
+    result["foreign_cpus_engines"] = round(load.cpus, 2)
+    return result
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
 PARTS = {
     "overhead": overhead_part,
     "pool": pool_part,
     "memory": memory_part,
     "evolved": evolved_part,
     "settings": settings_part,
+    "engines": engines_part,
 }
 
 
@@ -358,7 +393,9 @@ def main() -> None:
     parser.add_argument("--pool-duration", type=float, default=10.0, help="their simulated s")
     parser.add_argument("--memory-evals", type=int, default=2000, help="evaluations watched")
     parser.add_argument(
-        "--parts", default="overhead,pool,memory,evolved", help="comma-separated parts to run"
+        "--parts",
+        default="overhead,pool,memory,evolved,engines",
+        help="comma-separated parts to run",
     )
     parser.add_argument(
         "--set", type=Path, default=bench_evolved.SET, help="the evolved-population set"

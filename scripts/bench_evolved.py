@@ -10,6 +10,7 @@
   defaults (robot by robot, the settings in turn, twice, the lesser CPU of each) and how
   much it moves the outcomes (Spearman rank correlations of speed and energy, median
   relative change).
+- ``engines`` (scripts/bench.py): the set on PyBullet and MuJoCo in one run, robot by robot.
 - ``cost``: the share of robots the cache reused in a short ``repro``-like run (one
   repetition of both experiments, 5 s evaluations: reuse depends on the genotypes, not on
   the duration; or a finished database given with ``--reuse-db``) and what the paper's
