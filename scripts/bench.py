@@ -44,6 +44,8 @@ from revolt.genotype import Genotype, GenotypeSettings, Symbol, from_json, rando
 from revolt.sim import Job, SimSettings, simulate
 from revolt.sim.pybullet_engine import get_world
 
+REPO = Path(__file__).resolve().parents[1]
+
 LIMITS = BodySettings()
 
 
@@ -370,9 +372,6 @@ def engines_part(args: argparse.Namespace) -> dict[str, Any]:
         result[f"mujoco_speedup_evolved{label}"] = round(ratio, 2)
     result["foreign_cpus_engines"] = round(load.cpus, 2)
     return result
-
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 PARTS = {
