@@ -7,8 +7,11 @@ Every experiment of every database is summarised at its final stored generation 
 repetitions pooled); an experiment name that occurs in several databases is prefixed
 with the database's stem. Writes ``final.md`` / ``final.csv`` (one row per experiment),
 ``exploration.png`` / ``exploration.csv`` (the fastest valid robot of each generation
-against the evaluations spent, mean over repetitions) and ``median_speed.png`` (median
-speed per generation), and prints the table.
+against the evaluations spent, mean over repetitions), ``median_speed.png`` (median
+speed per generation) and ``costs.md`` / ``costs.csv`` (per experiment: evaluations, the
+share reused from the cache, simulated robot-seconds, CPU and wall hours), and prints the
+table. ``--generation N`` compares every experiment at generation N at most (for example
+a long run against a shorter one of the same seed).
 """
 
 from __future__ import annotations
@@ -25,21 +28,41 @@ from revolt.analysis.stats import welch_test
 from revolt.config import ExperimentConfig
 from revolt.store import open_store
 
+Loaded = tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, dict[str, ExperimentConfig]]
 
-def load(dbs: Sequence[Path]) -> tuple[pd.DataFrame, dict[str, ExperimentConfig]]:
-    """The population frames of all databases, and each experiment's config."""
+
+def load(dbs: Sequence[Path]) -> Loaded:
+    """Population, cost and generation frames of all databases, and each experiment's config."""
     stored = []
     for db in dbs:
         with open_store(db, create=False) as store:
-            stored.append((db, store.population_frame(), store.experiment_configs()))
+            tables = (store.population_frame(), store.cost_frame(), store.generation_frame())
+            stored.append((db, tables, store.experiment_configs()))
     counts = pd.Series([name for _, _, configs in stored for name in configs]).value_counts()
-    frames, merged = [], {}
-    for db, frame, configs in stored:
+    merged: dict[str, ExperimentConfig] = {}
+    parts: list[list[pd.DataFrame]] = [[], [], []]
+    for db, tables, configs in stored:
         rename = {n: f"{db.stem}:{n}" for n in configs if counts[n] > 1}
-        frame["experiment"] = frame["experiment"].replace(rename)
-        frames.append(frame)
+        for part, frame in zip(parts, tables, strict=True):
+            frame["experiment"] = frame["experiment"].replace(rename)
+            part.append(frame)
         merged.update({rename.get(n, n): c for n, c in configs.items()})
-    return pd.concat(frames, ignore_index=True), merged
+    population, costs, generations = (pd.concat(p, ignore_index=True) for p in parts)
+    return population, costs, generations, merged
+
+
+def cost_table(costs: pd.DataFrame, generations: pd.DataFrame) -> pd.DataFrame:
+    """Per experiment: evaluations, share reused, simulated robot-seconds, CPU and wall hours."""
+    costs = costs.assign(simulated_s=costs["lifetime"].where(costs["reused"] != True, 0.0))  # noqa: E712
+    table = costs.groupby("experiment", sort=False).agg(
+        runs=("repetition", "nunique"),
+        evaluations=("lifetime", "size"),
+        reused_share=("reused", lambda r: float((r == True).mean())),  # noqa: E712
+        simulated_robot_hours=("simulated_s", lambda s: s.sum() / 3600),
+        cpu_hours=("cpu_s", lambda s: s.sum() / 3600),
+    )
+    wall = generations.groupby("experiment")["wall_time"].sum() / 3600
+    return table.assign(wall_hours=wall).reset_index()
 
 
 def final_rows(population: pd.DataFrame) -> pd.DataFrame:
@@ -142,11 +165,21 @@ def main() -> None:
     parser.add_argument("--db", type=Path, action="append", required=True)
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--experiment", action="append", help="only these (repeatable)")
+    parser.add_argument("--generation", type=int, help="compare at this generation at most")
     args = parser.parse_args()
-    population, configs = load(args.db)
+    population, costs, generations, configs = load(args.db)
     if args.experiment:
         population = population[population["experiment"].isin(args.experiment)]
+        costs = costs[costs["experiment"].isin(args.experiment)]
+        generations = generations[generations["experiment"].isin(args.experiment)]
+    if args.generation is not None:
+        population = population[population["generation"] <= args.generation]
+        costs = costs[costs["born"] <= args.generation]
+        generations = generations[generations["generation"] <= args.generation]
     args.out.mkdir(parents=True, exist_ok=True)
+    spent = cost_table(costs, generations)
+    spent.to_csv(args.out / "costs.csv", index=False)
+    (args.out / "costs.md").write_text(markdown(spent), encoding="utf-8")
     table = final_table(population, configs)
     table.to_csv(args.out / "final.csv", index=False)
     (args.out / "final.md").write_text(markdown(table), encoding="utf-8")

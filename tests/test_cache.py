@@ -138,8 +138,17 @@ def test_results_are_identical_with_the_cache_on_and_off(tmp_path: Path) -> None
     with open_store(cached, create=False) as store:
         reused = {o.experiment: o.reused for o in store.runs_overview()}
         stats = store.generation_frame()
+        costs = store.cost_frame()
+    with open_store(plain, create=False) as store:
+        plain_costs = store.cost_frame()
     assert all(share is not None and 0.0 < share < 1.0 for share in reused.values())
     assert len(stats) == 6
+    # The cost frame tells simulated from reused robots, in the export's order.
+    assert costs["reused"].tolist() == _reused(cached)
+    assert (costs.loc[~costs["reused"].astype(bool), "cpu_s"] > 0).all()
+    assert (costs.loc[costs["reused"].astype(bool), "cpu_s"] == 0).all()
+    assert not plain_costs["reused"].any() and len(plain_costs) == len(costs)
+    pd.testing.assert_series_equal(costs["lifetime"], plain_costs["lifetime"])
     runs = CliRunner().invoke(cli, ["runs", "--db", str(cached)])
     assert "reused" in runs.output and "%" in runs.output
 

@@ -28,9 +28,11 @@ from revolt.store.models import (
 from revolt.store.records import RunOverview
 
 __all__ = [
+    "COST_COLUMNS",
     "EXPORT_COLUMNS",
     "GENERATION_COLUMNS",
     "POPULATION_COLUMNS",
+    "cost_frame",
     "export_frame",
     "generation_frame",
     "population_frame",
@@ -135,6 +137,39 @@ def _reused_shares(session: Session) -> dict[int, float]:
             total[0] += reused
             total[1] += evaluations
     return {run_id: r / n for run_id, (r, n) in totals.items() if n > 0}
+
+
+# What each evaluation cost: the simulated seconds, the CPU seconds and whether the
+# outcome came from the cache (evaluations stored before the cache record neither).
+COST_COLUMNS = ("experiment", "repetition", "born", "lifetime", "cpu_s", "reused")
+
+
+def cost_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.DataFrame:
+    """One row per evaluated robot: simulated seconds, CPU seconds, reused or simulated."""
+    query = (
+        select(
+            ExperimentModel.name,
+            RunModel.repetition,
+            RobotModel.born,
+            EvaluationModel.lifetime,
+            EvaluationModel.extra,
+        )
+        .join(RunModel, RunModel.experiment_id == ExperimentModel.id)
+        .join(RobotModel, RobotModel.run_id == RunModel.id)
+        .join(EvaluationModel, EvaluationModel.robot_id == RobotModel.id)
+        .order_by(ExperimentModel.name, RunModel.repetition, RobotModel.born, RobotModel.ordinal)
+    )
+    records = []
+    for name, repetition, born, lifetime, extra in session.execute(
+        query.where(_only(experiment_ids))
+    ):
+        cost = json.loads(extra)
+        cpu = cost.get("cpu_s")
+        records.append([name, repetition, born, lifetime, cpu, cost.get("reused")])
+    frame = pd.DataFrame(records, columns=list(COST_COLUMNS))
+    frame["lifetime"] = frame["lifetime"].astype(float)
+    frame["cpu_s"] = frame["cpu_s"].astype(float)
+    return frame
 
 
 def export_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.DataFrame:

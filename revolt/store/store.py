@@ -447,6 +447,11 @@ class Store:
         with self._reading() as session:
             return frames.generation_frame(session, self._experiment_ids(session, experiments))
 
+    def cost_frame(self, experiments: Sequence[str] | None = None) -> pd.DataFrame:
+        """One row per evaluated robot: simulated seconds, CPU seconds, reused or not."""
+        with self._reading() as session:
+            return frames.cost_frame(session, self._experiment_ids(session, experiments))
+
     # --- helpers ---------------------------------------------------------------------------
 
     @contextmanager
