@@ -10,7 +10,8 @@ with the database's stem. Writes ``final.md`` / ``final.csv`` (one row per exper
 against the evaluations spent, mean over repetitions), ``median_speed.png`` (median
 speed per generation) and ``costs.md`` / ``costs.csv`` (per experiment: evaluations, the
 share reused from the cache, simulated robot-seconds, CPU and wall hours), and prints the
-table. ``--generation N`` compares every experiment at generation N at most (for example
+table. ``--repetition R`` keeps only those repetitions (one seed on two engines, say);
+``--generation N`` compares every experiment at generation N at most (for example
 a long run against a shorter one of the same seed).
 """
 
@@ -166,16 +167,17 @@ def main() -> None:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--experiment", action="append", help="only these (repeatable)")
     parser.add_argument("--generation", type=int, help="compare at this generation at most")
+    parser.add_argument("--repetition", type=int, action="append", help="only these")
     args = parser.parse_args()
     population, costs, generations, configs = load(args.db)
-    if args.experiment:
-        population = population[population["experiment"].isin(args.experiment)]
-        costs = costs[costs["experiment"].isin(args.experiment)]
-        generations = generations[generations["experiment"].isin(args.experiment)]
+    # A cost row belongs to the generation its robot was born in.
+    frames = [population, costs.rename(columns={"born": "generation"}), generations]
+    for column, wanted in (("experiment", args.experiment), ("repetition", args.repetition)):
+        if wanted:
+            frames = [frame[frame[column].isin(wanted)] for frame in frames]
     if args.generation is not None:
-        population = population[population["generation"] <= args.generation]
-        costs = costs[costs["born"] <= args.generation]
-        generations = generations[generations["generation"] <= args.generation]
+        frames = [frame[frame["generation"] <= args.generation] for frame in frames]
+    population, costs, generations = frames
     args.out.mkdir(parents=True, exist_ok=True)
     spent = cost_table(costs, generations)
     spent.to_csv(args.out / "costs.csv", index=False)
