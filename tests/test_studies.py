@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+import pytest
+
 from revolt.config import ExperimentConfig, load_config
+from revolt.store import open_store
 
 REPO = Path(__file__).resolve().parents[1]
 SCALE = {"repetitions", "evolution.mu", "evolution.lam", "evolution.generations"}
@@ -52,3 +58,31 @@ def test_each_study_changes_one_thing_against_its_reference() -> None:
     for name, changed in STUDIES.items():
         reference = studies["baseline" if name.startswith("baseline") else "battery"]
         assert _differences(studies[name], reference) - {"name"} == changed, name
+
+
+def test_the_studies_script_summarises_a_real_database(
+    tiny_evolved_db: Path, tmp_path: Path
+) -> None:
+    script = REPO / "scripts" / "studies.py"
+    out = tmp_path / "out"
+    command = [sys.executable, str(script), "--db", str(tiny_evolved_db), "--out", str(out)]
+    done = subprocess.run([*command, "--generation", "1"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    with open_store(tiny_evolved_db, create=False) as store:
+        exported = store.export_frame()
+        population = store.population_frame()
+    final = pd.read_csv(out / "final.csv").set_index("experiment")
+    costs = pd.read_csv(out / "costs.csv").set_index("experiment")
+    for name, rows in exported.groupby("experiment"):
+        kept = rows[rows["born"] <= 1]
+        assert costs.loc[name, "evaluations"] == len(kept)
+        members = population[(population["experiment"] == name) & (population["generation"] == 1)]
+        valid = members[members["valid"].astype(bool)]
+        assert final.loc[name, "generation"] == 1
+        assert final.loc[name, "speed_median"] == pytest.approx(valid["speed"].median())
+    assert costs["reused_share"].between(0, 1).all()
+    # Only a run whose every robot came from the cache costs no CPU time.
+    assert ((costs["cpu_hours"] > 0) == (costs["reused_share"] < 1)).all()
+    curves = pd.read_csv(out / "exploration.csv")
+    assert curves["generation"].max() == 1
+    assert (out / "exploration.png").stat().st_size > 0
