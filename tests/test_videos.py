@@ -108,7 +108,7 @@ def test_no_videos_skips_them_and_says_nothing_of_their_time(
 def test_a_video_length_of_zero_is_refused(views_db: Path, tmp_path: Path) -> None:
     result = run("--db", views_db, "--all", "--out", tmp_path, "--video-seconds", "0")
     assert result.exit_code == 2
-    assert "--video-seconds must be more than 0" in result.output
+    assert "--video-seconds: must be more than 0" in result.output
     assert not list(tmp_path.iterdir())
 
 

@@ -25,7 +25,7 @@ from revolt.analysis.figures import (
 from revolt.analysis.render import to_csv, to_markdown
 from revolt.analysis.tables import TABLES, Table, TableOptions, make_table
 from revolt.analysis.videos import RecordLookup, Video, VideoSettings, render_videos, video_subjects
-from revolt.errors import UsageError
+from revolt.errors import ConfigError, UsageError
 from revolt.outputs import Outputs
 
 REPORT_NAME = "report.md"
@@ -94,7 +94,7 @@ def write_report(
     written, so a refused target leaves the folder as it was.
     """
     if fmt not in REPORT_FORMATS:
-        raise UsageError(f"--all writes {', '.join(REPORT_FORMATS)} (got {fmt})")
+        raise ConfigError("format", f"a report is one of {', '.join(REPORT_FORMATS)} (got {fmt})")
     outputs = outputs or Outputs()
     for path, kind in report_files(out, fmt):
         outputs.check(path, kind)

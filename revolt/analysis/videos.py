@@ -17,7 +17,7 @@ import pandas as pd
 
 from revolt.analysis.data import AnalysisData, best_final_robot, require_experiments
 from revolt.analysis.figures import pareto_points
-from revolt.errors import RevoltError, UsageError
+from revolt.errors import ConfigError, RevoltError
 from revolt.outputs import Outputs
 from revolt.store import RobotRecord
 
@@ -44,7 +44,7 @@ class VideoSettings:
 
     def __post_init__(self) -> None:
         if not self.seconds > 0:
-            raise UsageError(f"--video-seconds must be more than 0 (got {self.seconds:g})")
+            raise ConfigError("seconds", f"must be more than 0 (got {self.seconds:g})")
 
 
 @dataclass(frozen=True)

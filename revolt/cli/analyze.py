@@ -139,7 +139,8 @@ def analyze(
         threshold, generation, battery, max_bodies, copies, robot, _axes(morphospace)
     )
     table_options = TableOptions(threshold, joints, generation, robot, min_joints)
-    video_settings = VideoSettings(seconds=video_seconds)
+    with flags_for({"seconds": "--video-seconds"}):
+        video_settings = VideoSettings(seconds=video_seconds)
     outputs = outputs_for(db, force)
     with flags_for({"experiment": "--experiment"}), open_db(db, db_timeout) as store:
         data = load_analysis(store, tuple(experiments))

@@ -151,12 +151,12 @@ def cost_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.Dat
             ExperimentModel.name,
             RunModel.repetition,
             RobotModel.born,
-            EvaluationModel.lifetime,
-            EvaluationModel.extra,
+            _evaluation("lifetime"),
+            _evaluation("extra"),
         )
         .join(RunModel, RunModel.experiment_id == ExperimentModel.id)
         .join(RobotModel, RobotModel.run_id == RunModel.id)
-        .join(EvaluationModel, EvaluationModel.robot_id == RobotModel.id)
+        .join(EvaluationModel, _evaluation("robot_id") == RobotModel.id)
         .order_by(ExperimentModel.name, RunModel.repetition, RobotModel.born, RobotModel.ordinal)
     )
     records = []
