@@ -127,9 +127,10 @@ def test_results_come_back_in_input_order(ray_cluster: None) -> None:
 @pytest.mark.slow
 def test_hang_crash_and_error_become_failed_measures(ray_cluster: None) -> None:
     tasks = [task(1), marked("hang"), marked("crash"), marked("raise"), task(2)]
-    # The timeout also covers starting a fresh Ray worker after the crash (imports and
-    # all), so it leaves room for a loaded machine (8 s was not enough beside a run).
-    settings = ExecutorSettings(kind="ray", workers=2, timeout=12.0)
+    # A lost worker's replacement is started before the next job's clock runs, so the
+    # timeout measures evaluations even where starting a Ray worker takes 20 s (a loaded
+    # machine).
+    settings = ExecutorSettings(kind="ray", workers=2, timeout=8.0)
     finished: list[int] = []
     with RayExecutor(settings, evaluate_fn=misbehaving) as executor:
         answers = executor.map(tasks, on_result=lambda index, _m: finished.append(index))
@@ -138,7 +139,7 @@ def test_hang_crash_and_error_become_failed_measures(ray_cluster: None) -> None:
     assert got[0] == simulate_job(tasks[0]), got[0].failure
     assert got[4] == simulate_job(tasks[4]), got[4].failure
     hang, crash, error = got[1], got[2], got[3]
-    assert not hang.valid and hang.failure == "timed out after 12 s, retried 1x"
+    assert not hang.valid and hang.failure == "timed out after 8 s, retried 1x"
     assert not crash.valid and crash.failure is not None
     assert crash.failure.startswith("worker crashed") and crash.failure.endswith("retried 1x")
     assert not error.valid and error.failure == "error: ValueError: no such robot"

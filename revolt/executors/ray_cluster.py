@@ -75,6 +75,7 @@ class RayExecutor:
         self.evaluate_fn = evaluate_fn
         self._ray: Any = None
         self._remote: Any = None
+        self._warm: Any = None
         self._owns_ray = False
 
     def __enter__(self) -> RayExecutor:
@@ -102,8 +103,12 @@ class RayExecutor:
         self._remote = ray.remote(num_cpus=1, max_retries=0)(run_safely)
         # One warm worker per CPU before any clock runs (the pool's workers likewise say
         # "ready" first), so a timeout measures an evaluation, not start-up and imports.
-        warm = ray.remote(num_cpus=1)(_warm_worker)
-        ray.get([warm.remote() for _ in range(self.slots())])
+        self._warm = ray.remote(num_cpus=1)(_warm_worker)
+        self.warm_workers(self.slots())
+
+    def warm_workers(self, count: int) -> None:
+        """Wait until ``count`` workers have started and imported the simulation."""
+        self._ray.get([self._warm.remote() for _ in range(count)])
 
     def _init(self, ray: Any) -> None:
         address = self.settings.address
@@ -161,10 +166,16 @@ class _RayBatch:
         self.slots = executor.slots()
         self.ledger = ledger
         self.running: dict[Any, tuple[int, float]] = {}  # ref -> (job index, start time)
+        self.workers_lost = 0  # killed or crashed since the last replacement
 
     def run(self) -> list[Simulated]:
         ledger = self.ledger
         while not ledger.complete:
+            if self.workers_lost:
+                # Ray starts a fresh process for each lost worker; on a loaded machine that
+                # alone can outlast a timeout, so the next job's clock waits for it.
+                self.executor.warm_workers(self.workers_lost)
+                self.workers_lost = 0
             while ledger.pending and len(self.running) < self.slots:
                 self._submit(ledger.take())
             ready, _ = self.ray.wait(list(self.running), num_returns=1, timeout=self._wait())
@@ -190,6 +201,7 @@ class _RayBatch:
             answer = self.ray.get(ref)
         except self.ray.exceptions.RayError as exc:
             # The worker died (segfault, os._exit, out of memory) or the node was lost.
+            self.workers_lost += 1
             self.ledger.lost(index, f"worker crashed ({type(exc).__name__})")
             return
         self.ledger.finish(index, answer)
@@ -202,4 +214,5 @@ class _RayBatch:
                 # force=True kills the worker process: a hung simulation never returns.
                 self.ray.cancel(ref, force=True)
                 del self.running[ref]
+                self.workers_lost += 1
                 self.ledger.lost(index, f"timed out after {timeout:g} s")
