@@ -8,8 +8,10 @@ repetitions pooled); an experiment name that occurs in several databases is pref
 with the database's stem. Writes ``final.md`` / ``final.csv`` (one row per experiment),
 ``exploration.png`` / ``exploration.csv`` (the fastest valid robot of each generation
 against the evaluations spent, mean over repetitions), ``median_speed.png`` (median
-speed per generation) and ``costs.md`` / ``costs.csv`` (per experiment: evaluations, the
-share reused from the cache, simulated robot-seconds, CPU and wall hours), and prints the
+speed per generation), ``fronts.png`` / ``fronts.csv`` (every experiment's final robots
+and non-dominated front on one plot) and ``costs.md`` / ``costs.csv`` (per experiment:
+evaluations, the share reused from the cache, simulated robot-seconds, CPU and wall
+hours), and prints the
 table. ``--repetition R`` keeps only those repetitions (one seed on two engines, say);
 ``--generation N`` compares every experiment at generation N at most (for example
 a long run against a shorter one of the same seed).
@@ -27,6 +29,7 @@ from matplotlib.figure import Figure
 
 from revolt.analysis.stats import welch_test
 from revolt.config import ExperimentConfig
+from revolt.evolution.nsga2 import non_dominated_ranks
 from revolt.store import open_store
 
 Loaded = tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, dict[str, ExperimentConfig]]
@@ -129,6 +132,28 @@ def exploration(population: pd.DataFrame, configs: dict[str, ExperimentConfig]) 
     return mean.rename(columns={"speed": "max_speed_mean"})
 
 
+def fronts_figure(final: pd.DataFrame) -> tuple[Figure, pd.DataFrame]:
+    """Every experiment's final robots and its non-dominated front on one plot."""
+    figure = Figure(figsize=(8, 5))
+    ax = figure.subplots()
+    fronts = []
+    for name, rows in final.groupby("experiment", sort=True):
+        points = rows[["speed", "remaining_charge"]].to_numpy(dtype=float)
+        front = rows[non_dominated_ranks(points) == 0].sort_values("speed")
+        fronts.append(front.assign(experiment=name))
+        dots = ax.scatter(rows["speed"], rows["remaining_charge"], s=8, alpha=0.35)
+        colour = dots.get_facecolor()[0][:3]  # the dots are faint, the front is not
+        ax.plot(front["speed"], front["remaining_charge"], "o-", color=colour, markersize=3,
+                linewidth=1.2, label=f"{name} ({len(front)} on the front)")  # fmt: skip
+    ax.set_xlabel("speed (cm/s)")
+    ax.set_ylabel("remaining charge (J)")
+    ax.set_title("Final robots (dots) and non-dominated fronts (lines), repetitions pooled")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    columns = ["experiment", "repetition", "robot_id", "speed", "remaining_charge"]
+    return figure, pd.concat(fronts, ignore_index=True)[columns]
+
+
 def curve_figure(frame: pd.DataFrame, x: str, y: str, title: str, ylabel: str) -> Figure:
     figure = Figure(figsize=(8, 5))
     ax = figure.subplots()
@@ -199,6 +224,9 @@ def main() -> None:
         "speed (cm/s)",
     )  # fmt: skip
     figure.savefig(args.out / "median_speed.png", dpi=120, bbox_inches="tight")
+    figure, fronts = fronts_figure(final_rows(population))
+    figure.savefig(args.out / "fronts.png", dpi=120, bbox_inches="tight")
+    fronts.to_csv(args.out / "fronts.csv", index=False)
     print(markdown(table))
 
 
