@@ -30,8 +30,10 @@ lock:
 
 install: $(STAMP)
 
+# Two processes (pytest-xdist), a test module to each at a time: the shared fixtures
+# (the tiny evolution, the Ray cluster) are made once per process.
 test: $(STAMP)
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n 2 --dist loadfile
 
 lint: $(STAMP)
 	$(BIN)/ruff check revolt tests scripts

@@ -92,7 +92,8 @@ def test_urdf_and_png_are_written(evolved_db: Path, mover: str, tmp_path: Path) 
     urdf, png = tmp_path / "robot.urdf", tmp_path / "robot.png"
     result = _replay(mover, "--db", str(evolved_db), "--urdf", str(urdf), "--png", str(png))
     assert result.exit_code == 0, result.output
-    assert f"urdf: {urdf}" in result.output and f"png: {png}" in result.output
+    unwrapped = result.output.replace("\n", "")  # Rich wraps long paths at the width
+    assert f"urdf: {urdf}" in unwrapped and f"png: {png}" in unwrapped
     client = pb.connect(pb.DIRECT)
     try:
         body = pb.loadURDF(str(urdf), physicsClientId=client)
