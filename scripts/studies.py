@@ -11,10 +11,9 @@ against the evaluations spent, mean over repetitions), ``median_speed.png`` (med
 speed per generation), ``fronts.png`` / ``fronts.csv`` (every experiment's final robots
 and non-dominated front on one plot) and ``costs.md`` / ``costs.csv`` (per experiment:
 evaluations, the share reused from the cache, simulated robot-seconds, CPU and wall
-hours), and prints the
-table. ``--repetition R`` keeps only those repetitions (one seed on two engines, say);
-``--generation N`` compares every experiment at generation N at most (for example
-a long run against a shorter one of the same seed).
+hours), and prints the table. ``--repetition R`` keeps only those repetitions (one seed
+on two engines, say); ``--generation N`` compares every experiment at generation N at
+most (for example a long run against a shorter one of the same seed).
 """
 
 from __future__ import annotations
@@ -57,11 +56,11 @@ def load(dbs: Sequence[Path]) -> Loaded:
 
 def cost_table(costs: pd.DataFrame, generations: pd.DataFrame) -> pd.DataFrame:
     """Per experiment: evaluations, share reused, simulated robot-seconds, CPU and wall hours."""
-    costs = costs.assign(simulated_s=costs["lifetime"].where(costs["reused"] != True, 0.0))  # noqa: E712
+    costs = costs.assign(simulated_s=costs["lifetime"].where(~costs["reused"], 0.0))
     table = costs.groupby("experiment", sort=False).agg(
         runs=("repetition", "nunique"),
         evaluations=("lifetime", "size"),
-        reused_share=("reused", lambda r: float((r == True).mean())),  # noqa: E712
+        reused_share=("reused", "mean"),
         simulated_robot_hours=("simulated_s", lambda s: s.sum() / 3600),
         cpu_hours=("cpu_s", lambda s: s.sum() / 3600),
     )

@@ -145,8 +145,8 @@ def test_results_are_identical_with_the_cache_on_and_off(tmp_path: Path) -> None
     assert len(stats) == 6
     # The cost frame tells simulated from reused robots, in the export's order.
     assert costs["reused"].tolist() == _reused(cached)
-    assert (costs.loc[~costs["reused"].astype(bool), "cpu_s"] > 0).all()
-    assert (costs.loc[costs["reused"].astype(bool), "cpu_s"] == 0).all()
+    assert (costs.loc[~costs["reused"], "cpu_s"] > 0).all()
+    assert (costs.loc[costs["reused"], "cpu_s"] == 0).all()
     assert not plain_costs["reused"].any() and len(plain_costs) == len(costs)
     pd.testing.assert_series_equal(costs["lifetime"], plain_costs["lifetime"])
     runs = CliRunner().invoke(cli, ["runs", "--db", str(cached)])

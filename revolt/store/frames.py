@@ -140,7 +140,8 @@ def _reused_shares(session: Session) -> dict[int, float]:
 
 
 # What each evaluation cost: the simulated seconds, the CPU seconds and whether the
-# outcome came from the cache (evaluations stored before the cache record neither).
+# outcome came from the cache. Evaluations stored before the cache were all simulated
+# and recorded no CPU time (NaN).
 COST_COLUMNS = ("experiment", "repetition", "born", "lifetime", "cpu_s", "reused")
 
 
@@ -164,12 +165,10 @@ def cost_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.Dat
         query.where(_only(experiment_ids))
     ):
         cost = json.loads(extra)
-        cpu = cost.get("cpu_s")
-        records.append([name, repetition, born, lifetime, cpu, cost.get("reused")])
+        reused = bool(cost.get("reused", False))
+        records.append([name, repetition, born, lifetime, cost.get("cpu_s"), reused])
     frame = pd.DataFrame(records, columns=list(COST_COLUMNS))
-    frame["lifetime"] = frame["lifetime"].astype(float)
-    frame["cpu_s"] = frame["cpu_s"].astype(float)
-    return frame
+    return frame.astype({"lifetime": float, "cpu_s": float, "reused": bool})
 
 
 def export_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.DataFrame:
