@@ -74,6 +74,7 @@ LEGACY: dict[str, dict[str, Any]] = {
         "self_collision": False,
         "cone_friction": True,
         "contact_threshold": 0.02,
+        "mujoco_integrator": "implicitfast",
     },
     "evolution": {"tournament": "distinct", "parent_fitness": "formulation"},
 }

@@ -12,7 +12,8 @@ memory over many evaluations.
 Then, on the evolved-population set (``scripts/evolved.jsonl``, see
 ``scripts/bench_evolved.py``), it times robots that evolution makes at the protocol's
 settings, the idle share of a generation on 2 workers, and the paper protocol's cost;
-``--parts settings`` adds the study of PyBullet's costly settings.
+``--parts settings`` adds the study of PyBullet's costly settings, ``--parts mujoco-settings``
+the same for MuJoCo's (its integrator).
 
 Targets: overhead ratio <= 1.10, pool speed-up >= 1.85 on 2 cores, idle share < 0.10. The
 last line printed is one JSON object with the figures.
@@ -334,6 +335,22 @@ def settings_part(args: argparse.Namespace) -> dict[str, Any]:
     rows = bench_evolved.load_set(args.set)
     with ForeignLoad() as load:
         table = bench_evolved.settings_study(config, rows)
+    _print_settings(table)
+    return {"settings_study": table, "foreign_cpus_settings": round(load.cpus, 2)}
+
+
+def mujoco_settings_part(args: argparse.Namespace) -> dict[str, Any]:
+    """The same study for MuJoCo's own settings, against profile paper-mujoco."""
+    config = bench_evolved.protocol("paper-mujoco")
+    rows = bench_evolved.load_set(args.set)
+    variants = bench_evolved.MUJOCO_VARIANTS
+    with ForeignLoad() as load:
+        table = bench_evolved.settings_study(config, rows, repeats=3, variants=variants)
+    _print_settings(table)
+    return {"mujoco_settings_study": table, "foreign_cpus_mujoco_settings": round(load.cpus, 2)}
+
+
+def _print_settings(table: list[dict[str, Any]]) -> None:
     for row in table:
         print(
             f"settings {row['setting']:24s} speed-up {row['speed_up']:.2f}  Spearman speed "
@@ -341,7 +358,6 @@ def settings_part(args: argparse.Namespace) -> dict[str, Any]:
             f"speed {row['median_change_speed']:.3f} energy {row['median_change_energy']:.3f}",
             file=sys.stderr,
         )
-    return {"settings_study": table, "foreign_cpus_settings": round(load.cpus, 2)}
 
 
 def engines_part(args: argparse.Namespace) -> dict[str, Any]:
@@ -380,6 +396,7 @@ PARTS = {
     "memory": memory_part,
     "evolved": evolved_part,
     "settings": settings_part,
+    "mujoco-settings": mujoco_settings_part,
     "engines": engines_part,
 }
 

@@ -57,6 +57,10 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "contact_threshold 0.02": {"contact_threshold": 0.02},  # PyBullet's own default
     "contact_threshold 0.002": {"contact_threshold": 0.002},
 }
+#: MuJoCo's settings against its defaults (profile paper-mujoco).
+MUJOCO_VARIANTS: dict[str, dict[str, Any]] = {
+    "mujoco_integrator implicitfast": {"mujoco_integrator": "implicitfast"},  # before 0.3
+}
 
 
 @dataclass(frozen=True)
@@ -71,9 +75,9 @@ class Timed:
     measures: Measures
 
 
-def protocol() -> ExperimentConfig:
+def protocol(profile: str = "paper") -> ExperimentConfig:
     """The paper's protocol as experiments.toml gives it (first experiment)."""
-    return load_config(REPO / "experiments.toml")[0]
+    return load_config(REPO / "experiments.toml", profile)[0]
 
 
 def load_set(path: Path = SET) -> list[dict[str, str]]:
@@ -211,7 +215,10 @@ def schedule_summary(
 
 
 def settings_study(
-    config: ExperimentConfig, rows: Sequence[dict[str, str]], repeats: int = 2
+    config: ExperimentConfig,
+    rows: Sequence[dict[str, str]],
+    repeats: int = 2,
+    variants: dict[str, dict[str, Any]] = VARIANTS,
 ) -> list[dict[str, Any]]:
     """For each variant: CPU speed-up and how far speed and energy move from the defaults.
 
@@ -220,7 +227,7 @@ def settings_study(
     goes then falls on all settings alike instead of on whichever ran at the time.
     """
     settings = {"defaults": config.simulation}
-    for name, changes in VARIANTS.items():
+    for name, changes in variants.items():
         settings[name] = dataclasses.replace(config.simulation, **changes)
     names = list(settings)
     cpu = {name: 0.0 for name in names}
@@ -239,7 +246,7 @@ def settings_study(
         for name in names:
             cpu[name] += best[name]
     base = (cpu["defaults"], outcomes["defaults"])
-    return [{"setting": name, **_agreement(base, (cpu[name], outcomes[name]))} for name in VARIANTS]
+    return [{"setting": name, **_agreement(base, (cpu[name], outcomes[name]))} for name in variants]
 
 
 def _timed(config: ExperimentConfig, row: dict[str, str]) -> tuple[float, Measures]:

@@ -54,9 +54,12 @@ def test_any_setting_or_parameter_changes_the_key() -> None:
         elif isinstance(value, float):
             changed = value * 0.5 if field.name != "drop_height" else 0.002
         else:
-            changed = {"power": "absolute", "servo": "position", "speed_time": "duration"}.get(
-                field.name
-            )
+            changed = {
+                "power": "absolute",
+                "servo": "position",
+                "speed_time": "duration",
+                "mujoco_integrator": "implicitfast",
+            }.get(field.name)
             if changed is None:
                 continue  # engine: only one is installed for sure here
         settings = dataclasses.replace(SHORT, **{field.name: changed})
@@ -67,6 +70,16 @@ def test_any_setting_or_parameter_changes_the_key() -> None:
     assert job_key(dataclasses.replace(base, brain=Brain((nudged,)))) != key
     urdf = base.urdf.replace('velocity="5.236"', 'velocity="5.2361"')
     assert job_key(dataclasses.replace(base, urdf=urdf)) != key
+
+
+def test_keys_stored_before_a_setting_existed_still_match() -> None:
+    # The key of this job as revolt made it before `mujoco_integrator` existed: at the
+    # value that means the old behaviour, a later setting leaves the key alone.
+    before = "2b25a1a97e324857838a5797b4ba6f0a00044693b1c0ad077f5722446e952978"
+    old = dataclasses.replace(SHORT, mujoco_integrator="implicitfast")
+    job = _job(_task({"C": "C addf AJ1(2,3,4) addf B"}, old))
+    assert job_key(job) == before
+    assert job_key(dataclasses.replace(job, settings=SHORT)) != before
 
 
 def test_only_outcomes_of_the_job_itself_are_reused() -> None:

@@ -219,21 +219,28 @@ def _by_hand(robot: Robot, settings: SimSettings) -> tuple[list[float], float]:
     return torques, energy
 
 
+@pytest.mark.parametrize("integrator", ["euler", "implicitfast"])
 @pytest.mark.parametrize(
     ("servo", "power"),
     [("velocity", "positive"), ("velocity", "absolute"), ("position", "positive")],
 )
-def test_energy_is_the_integral_of_the_delivered_power(servo: str, power: str) -> None:
-    settings = dataclasses.replace(SHORT, servo=servo, power=power)
+def test_energy_is_the_integral_of_the_delivered_power(
+    servo: str, power: str, integrator: str
+) -> None:
+    settings = dataclasses.replace(SHORT, servo=servo, power=power, mujoco_integrator=integrator)
     log = Log()
     m = run(mover(), settings, log)
     torques, expected = _by_hand(mover(), settings)
     assert m.valid and not m.depleted
     assert expected > 0.05
-    assert m.energy == pytest.approx(expected, rel=1e-7)
-    assert sum(energies(log)) == pytest.approx(expected, rel=1e-7)
+    # Under Euler a velocity servo's torque, read back from its reference's change of
+    # velocity, differs from the solver's friction force by the solver's residual: at
+    # worst 1e-4 N m on a step where the friction saturates (0.06% of the effort).
+    rel, tau_abs = (2e-5, 2e-4) if (servo, integrator) == ("velocity", "euler") else (1e-7, 1e-9)
+    assert m.energy == pytest.approx(expected, rel=rel)
+    assert sum(energies(log)) == pytest.approx(expected, rel=rel)
     recorded = [tau for step in log.steps for tau in step[1]]
-    assert recorded == pytest.approx(torques, rel=1e-6, abs=1e-9)
+    assert recorded == pytest.approx(torques, rel=1e-6, abs=tau_abs)
 
 
 def test_absolute_power_uses_more_than_positive() -> None:

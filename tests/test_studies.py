@@ -15,6 +15,8 @@ from revolt.store import open_store
 
 REPO = Path(__file__).resolve().parents[1]
 SCALE = {"repetitions", "evolution.mu", "evolution.lam", "evolution.generations"}
+#: And the integrator the documented studies ran with (MuJoCo's default since is Euler).
+RECORDED = {"simulation.mujoco_integrator"}
 #: Each study and what it changes against the reference of its formulation.
 STUDIES = {
     "battery-seeded": {"evolution.seed_from"},
@@ -49,7 +51,7 @@ def test_the_references_are_the_mujoco_protocol_at_a_smaller_scale() -> None:
     paper = {c.name: c for c in load_config(REPO / "experiments.toml", "paper-mujoco")}
     studies = {c.name: c for c in load_config(REPO / "studies.toml")}
     for name in ("baseline", "battery"):
-        assert _differences(studies[name], paper[name]) - {"name"} == SCALE
+        assert _differences(studies[name], paper[name]) - {"name"} == SCALE | RECORDED
 
 
 def test_each_study_changes_one_thing_against_its_reference() -> None:

@@ -23,6 +23,11 @@ from revolt.sim.engine import MODEL_VERSION
 
 __all__ = ["PhenotypeCache", "job_key", "reusable"]
 
+#: Settings added after keys were first stored, with the value that means the behaviour
+#: from before. At that value a setting is left out of the key, so the keys stored in
+#: older databases still find their robots.
+_ADDED_LATER = {"mujoco_integrator": "implicitfast"}
+
 
 def job_key(job: Job) -> str:
     """The key of a job: the hex SHA-256 of everything that decides its measures."""
@@ -32,7 +37,11 @@ def job_key(job: Job) -> str:
         "model": MODEL_VERSION,
         "engine": settings.engine,
         "engine_version": engine_version(settings.engine),
-        "settings": {k: _exact(v) for k, v in dataclasses.asdict(settings).items()},
+        "settings": {
+            k: _exact(v)
+            for k, v in dataclasses.asdict(settings).items()
+            if k not in _ADDED_LATER or v != _ADDED_LATER[k]
+        },
         "brain": brain,
         "urdf": job.urdf,
     }

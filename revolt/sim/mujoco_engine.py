@@ -115,8 +115,8 @@ class _Block:
     """Control periods simulated in a row, starting at step ``first``.
 
     Row ``r`` of the episode's buffers is the state after step ``first + r``; period ``p``
-    starts at row ``p * control_every``, after a check of ``before[p]`` that found the core
-    at ``poses[p]``; ``commands[p]`` says whether its command was finite. ``reason`` is an
+    starts at row ``p * control_every``, after a check of the state ``before[p]`` (kept
+    for a recorder) that found the core at ``poses[p]``; ``commands[p]`` says whether its command was finite. ``reason`` is an
     exploit found by the check after the last period simulated (the run ends there).
     """
 
@@ -238,12 +238,13 @@ class _Episode:
         """
         block = _Block(first)
         steps, every = self.steps, self.every
-        while len(block.before) < PERIODS_PER_BLOCK and first + block.rows < steps:
+        while len(block.poses) < PERIODS_PER_BLOCK and first + block.rows < steps:
             reason, pose = self._check(self.state, self.commanded)
             if reason is not None:
                 block.reason = reason
                 break
-            block.before.append(self.state.copy())
+            if self.recorder is not None:  # only a recorder looks at them again
+                block.before.append(self.state.copy())
             block.poses.append(pose)
             n = min(every, steps - first - block.rows)
             self._command(first + block.rows, block.rows, n)

@@ -24,9 +24,15 @@ Servos (``SimSettings.servo``):
   integrated implicitly. The delivered torque is the actuator force minus the damping
   torque at the end-of-step velocity (the implicit integrator applies it there).
 
-The integrator is ``implicitfast`` with MuJoCo's default solver (Newton, pyramidal cone):
-the fastest of those tried; the position servo's damping needs an implicit integrator,
-and with Euler the velocity servo's friction could not be read back exactly.
+The integrator is ``SimSettings.mujoco_integrator`` with MuJoCo's default solver (Newton,
+pyramidal cone), the fastest of those tried. No force here depends on velocity but the
+constraints and the position servo's joint damping (which Euler integrates implicitly as
+well), so Euler and ``implicitfast`` take the same step up to rounding, and Euler skips
+``implicitfast``'s second factorisation. One thing differs: Euler moves the velocities by
+the solver's accelerations, ``implicitfast`` by the forces it settled on, so under Euler
+the velocity servo's torque read back from its reference differs from the solver's
+friction force by the solver's residual (up to 1e-4 N m on a step where the friction
+saturates, the energy by 2e-5 of itself; 1e-12 N m under ``implicitfast``).
 """
 
 from __future__ import annotations
@@ -76,6 +82,10 @@ _quiet_warnings()  # every MuJoCo module of revolt imports this one
 #: too (MuJoCo skips parent-child pairs: parts joined by a hinge).
 _GROUND_BIT = 1
 _ROBOT_BIT = 2
+_INTEGRATORS = {
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
 
 
 @dataclass(frozen=True)
@@ -217,13 +227,17 @@ def _set_physics(spec: mujoco.MjSpec, settings: SimSettings) -> None:
     has nothing for are switched off, since MuJoCo would still walk through them every
     step: equality constraints and springs, and for velocity servos actuators, damping
     and sensors too.
+
+    Islands are off: the servos' tendons tie every hinge to its reference, so a robot is
+    always one island, and finding it anew at every step was 4% of the work for nothing
+    (the same bits either way).
     """
     option = spec.option
     option.timestep = settings.timestep
     option.gravity = (0.0, 0.0, GRAVITY)
-    option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    option.integrator = _INTEGRATORS[settings.mujoco_integrator]
     option.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET.value
-    for unused in ("mjDSBL_EQUALITY", "mjDSBL_SPRING"):
+    for unused in ("mjDSBL_EQUALITY", "mjDSBL_SPRING", "mjDSBL_ISLAND"):
         option.disableflags |= getattr(mujoco.mjtDisableBit, unused).value
     if settings.servo == "velocity":
         for unused in ("mjDSBL_ACTUATION", "mjDSBL_DAMPER", "mjDSBL_SENSOR"):

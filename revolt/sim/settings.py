@@ -12,6 +12,8 @@ POWER_MODES = ("positive", "absolute")
 ENGINES = ("pybullet", "mujoco")
 SERVOS = ("velocity", "position")
 SPEED_TIMES = ("lifetime", "duration")
+#: MuJoCo's integrators revolt offers (``mujoco_integrator``).
+MUJOCO_INTEGRATORS = ("euler", "implicitfast")
 
 
 @dataclass(frozen=True)
@@ -51,7 +53,12 @@ class SimSettings:
     ``contact_threshold`` (m, ``contactBreakingThreshold``: how close two shapes must come
     to be a contact point). Its default is 0.005 m, not PyBullet's 0.02 m (what revolt used
     before the setting existed): 11% less CPU on evolved robots with the ranks of speed and
-    energy unmoved (Spearman 0.994 and 0.999). ``friction`` is the lateral friction of the
+    energy unmoved (Spearman 0.994 and 0.999). ``mujoco_integrator`` is MuJoCo's own:
+    ``euler`` (the default) or ``implicitfast`` (what revolt used before the setting
+    existed). Nothing in revolt's model depends on velocity but the constraints and the
+    position servo's joint damping, which Euler integrates implicitly too, so the two take
+    the same step up to rounding; Euler skips a second factorisation and costs 8% fewer
+    instructions (docs/PERFORMANCE.md). ``friction`` is the lateral friction of the
     ground and of every robot link. The robot starts at the origin, unrotated, with its
     lowest point ``drop_height`` (m) above the ground; settling counts toward speed.
 
@@ -83,11 +90,13 @@ class SimSettings:
     self_collision: bool = True
     cone_friction: bool = True
     contact_threshold: float = 0.005
+    mujoco_integrator: str = "euler"
 
     def __post_init__(self) -> None:
         _check_choice("engine", self.engine, ENGINES)
         _check_choice("servo", self.servo, SERVOS)
         _check_choice("speed_time", self.speed_time, SPEED_TIMES)
+        _check_choice("mujoco_integrator", self.mujoco_integrator, MUJOCO_INTEGRATORS)
         _check_range("servo_gain", self.servo_gain, 0.0, 1000.0, "1/s")
         _check_range("servo_speed", self.servo_speed, 0.0, 1000.0, "rad/s")
         for key in ("self_collision", "cone_friction"):
