@@ -116,8 +116,9 @@ class _Block:
 
     Row ``r`` of the episode's buffers is the state after step ``first + r``; period ``p``
     starts at row ``p * control_every``, after a check of the state ``before[p]`` (kept
-    for a recorder) that found the core at ``poses[p]``; ``commands[p]`` says whether its command was finite. ``reason`` is an
-    exploit found by the check after the last period simulated (the run ends there).
+    for a recorder) that found the core at ``poses[p]``; ``commands[p]`` says whether its
+    command was finite. ``reason`` is an exploit found by the check after the last period
+    simulated (the run ends there).
     """
 
     first: int
