@@ -361,7 +361,8 @@ def _print_settings(table: list[dict[str, Any]]) -> None:
 
 
 def engines_part(args: argparse.Namespace) -> dict[str, Any]:
-    """The evolved set on both engines in one run, robot by robot, taking turns."""
+    """The evolved set on both engines in one run, robot by robot, taking turns
+    ``--repeats`` times; each robot's least CPU time on each engine counts."""
     configs = engines.settings_of(
         REPO / "experiments.toml",
         {"pybullet": "paper", "mujoco": "paper-mujoco"},
@@ -370,7 +371,7 @@ def engines_part(args: argparse.Namespace) -> dict[str, Any]:
     robots = engines.benchmark_set(args.set)
     with ForeignLoad() as load:
         pairs = [
-            engines.compare(name, genotype, configs, evolved, flip=k % 2 == 1)
+            engines.compare(name, genotype, configs, evolved, k % 2 == 1, args.repeats)
             for k, (name, genotype, evolved) in enumerate(robots)
         ]
     result: dict[str, Any] = {}
