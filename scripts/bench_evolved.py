@@ -59,7 +59,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 #: MuJoCo's settings against its defaults (profile paper-mujoco).
 MUJOCO_VARIANTS: dict[str, dict[str, Any]] = {
-    "mujoco_integrator implicitfast": {"mujoco_integrator": "implicitfast"},  # before 0.3
+    # what revolt integrated with before the setting existed
+    "mujoco_integrator implicitfast": {"mujoco_integrator": "implicitfast"},
 }
 
 
