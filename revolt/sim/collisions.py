@@ -33,7 +33,10 @@ class _Box:
 
 def parts(urdf: str) -> tuple[dict[str, int], set[tuple[int, int]]]:
     """Each link's rigid part (numbered), and the pairs of parts joined by a hinge."""
-    root = ElementTree.fromstring(urdf)
+    return _parts(ElementTree.fromstring(urdf))
+
+
+def _parts(root: ElementTree.Element) -> tuple[dict[str, int], set[tuple[int, int]]]:
     part: dict[str, int] = {}
     for link in root.iter("link"):
         part[str(link.get("name"))] = len(part)
@@ -54,19 +57,24 @@ def parts(urdf: str) -> tuple[dict[str, int], set[tuple[int, int]]]:
 
 def first_overlap(urdf: str) -> tuple[str, str] | None:
     """The first two links of different, unhinged parts whose boxes overlap, or None."""
-    part, hinged = parts(urdf)
-    boxes = _boxes(urdf)
+    root = ElementTree.fromstring(urdf)  # parsed once: this runs before every simulation
+    part, hinged = _parts(root)
+    boxes = _boxes(root)
     for i, a in enumerate(boxes):
         for b in boxes[i + 1 :]:
             pa, pb = part[a.link], part[b.link]
-            if pa == pb or _pair(pa, pb) in hinged:
-                continue
-            if all(
-                min(a.high[k], b.high[k]) - max(a.low[k], b.low[k]) > OVERLAP_TOLERANCE
-                for k in range(3)
-            ):
+            if pa != pb and _pair(pa, pb) not in hinged and _overlap(a, b):
                 return a.link, b.link
     return None
+
+
+def _overlap(a: _Box, b: _Box) -> bool:
+    """Whether two boxes overlap by more than the tolerance along every axis."""
+    return (
+        min(a.high[0], b.high[0]) - max(a.low[0], b.low[0]) > OVERLAP_TOLERANCE
+        and min(a.high[1], b.high[1]) - max(a.low[1], b.low[1]) > OVERLAP_TOLERANCE
+        and min(a.high[2], b.high[2]) - max(a.low[2], b.low[2]) > OVERLAP_TOLERANCE
+    )
 
 
 def _ends(joint: ElementTree.Element) -> tuple[str, str]:
@@ -79,9 +87,8 @@ def _pair(a: int, b: int) -> tuple[int, int]:
     return (a, b) if a < b else (b, a)
 
 
-def _boxes(urdf: str) -> list[_Box]:
+def _boxes(root: ElementTree.Element) -> list[_Box]:
     """Every collision box in the robot frame (the joints at zero)."""
-    root = ElementTree.fromstring(urdf)
     frame: dict[str, Vec] = {}
     first = root.find("link")
     assert first is not None

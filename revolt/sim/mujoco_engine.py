@@ -170,6 +170,10 @@ class _Episode:
         self.sensors = np.empty((rows, model.nsensordata))
         self.controls = np.zeros((rows, model.nu))
         self.reference_before = np.empty((rows, len(robot.references)))  # commands, per period
+        # The rollout's arguments, made once: it is called every control period.
+        self.models, self.datas = [model], [self.data]
+        self.state_in, self.warmstart_in = self.state[None], self.warmstart[None]
+        self.views: dict[tuple[int, int], tuple[Array, Array, Array]] = {}
         self.v_prev = np.zeros(robot.joints)  # joint velocities after the last step
         self.work = 0.0  # J / dt, as PyBullet's loop counts it
         self.power = 0.0  # the last step's work / dt, for the recorder
@@ -277,30 +281,38 @@ class _Episode:
 
     def _advance(self, row: int, n: int) -> None:
         """Step ``n`` times from ``self.state``, keeping each state from ``row`` on."""
-        states = self.states[row : row + n]
-        sensors = self.sensors[row : row + n]
-        controls = self.controls[row : row + n]
-        if self.stepped or not self._rolled_out(states, sensors, controls, n):
-            data = self.data
-            _step_by_hand(
-                self.robot.model, data, self.state, self.warmstart, controls, states, sensors
+        views = self.views.get((row, n))
+        if views is None:
+            end = row + n
+            views = (
+                self.states[None, row:end],
+                self.sensors[None, row:end],
+                self.controls[None, row:end],
             )
-        self.state[:] = states[-1]
+            self.views[row, n] = views
+        states, sensors, controls = views
+        if self.stepped or not self._rolled_out(states, sensors, controls, n):
+            _step_by_hand(
+                self.robot.model, self.data, self.state, self.warmstart,
+                controls[0], states[0], sensors[0],
+            )  # fmt: skip
+        self.state[:] = states[0, -1]
         self.warmstart[:] = self.data.qacc_warmstart
 
     def _rolled_out(self, states: Array, sensors: Array, controls: Array, n: int) -> bool:
-        """One rollout of ``n`` steps; False if it stopped at one of MuJoCo's warnings.
+        """One rollout of ``n`` steps into ``states[0]``; False if it stopped at one of
+        MuJoCo's warnings.
 
         A stopped rollout repeats the state it stopped in to the end, so time no longer
         advances there (a warning raised on the very last step stops nothing).
         """
         _rollout().rollout(
-            [self.robot.model], [self.data], self.state[None], controls[None], nstep=n,
-            initial_warmstart=self.warmstart[None], state=states[None],
-            sensordata=sensors[None], skip_checks=True,
+            self.models, self.datas, self.state_in, controls, nstep=n,
+            initial_warmstart=self.warmstart_in, state=states, sensordata=sensors,
+            skip_checks=True,
         )  # fmt: skip
-        last = states[-2, 0] if n > 1 else self.state[0]
-        return bool(states[-1, 0] > last)
+        last = states[0, -2, 0] if n > 1 else self.state[0]
+        return bool(states[0, -1, 0] > last)
 
     # -- reading a block -------------------------------------------------------------------
 
