@@ -75,6 +75,7 @@ LEGACY: dict[str, dict[str, Any]] = {
         "cone_friction": True,
         "contact_threshold": 0.02,
         "mujoco_integrator": "implicitfast",
+        "mujoco_reference": "per-joint",
     },
     "evolution": {"tournament": "distinct", "parent_fitness": "formulation"},
 }

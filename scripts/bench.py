@@ -13,7 +13,7 @@ Then, on the evolved-population set (``scripts/evolved.jsonl``, see
 ``scripts/bench_evolved.py``), it times robots that evolution makes at the protocol's
 settings, the idle share of a generation on 2 workers, and the paper protocol's cost;
 ``--parts settings`` adds the study of PyBullet's costly settings, ``--parts mujoco-settings``
-the same for MuJoCo's (its integrator).
+the same for MuJoCo's (its integrator and servo reference).
 
 Targets: overhead ratio <= 1.10, pool speed-up >= 1.85 on 2 cores, idle share < 0.10. The
 last line printed is one JSON object with the figures.

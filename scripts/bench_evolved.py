@@ -61,6 +61,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
 MUJOCO_VARIANTS: dict[str, dict[str, Any]] = {
     # what revolt integrated with before the setting existed
     "mujoco_integrator implicitfast": {"mujoco_integrator": "implicitfast"},
+    "mujoco_reference per-joint": {"mujoco_reference": "per-joint"},
+    "both as before": {"mujoco_integrator": "implicitfast", "mujoco_reference": "per-joint"},
 }
 
 

@@ -59,6 +59,7 @@ def test_any_setting_or_parameter_changes_the_key() -> None:
                 "servo": "position",
                 "speed_time": "duration",
                 "mujoco_integrator": "implicitfast",
+                "mujoco_reference": "per-joint",
             }.get(field.name)
             if changed is None:
                 continue  # engine: only one is installed for sure here
@@ -76,7 +77,7 @@ def test_keys_stored_before_a_setting_existed_still_match() -> None:
     # The key of this job as revolt made it before `mujoco_integrator` existed: at the
     # value that means the old behaviour, a later setting leaves the key alone.
     before = "2b25a1a97e324857838a5797b4ba6f0a00044693b1c0ad077f5722446e952978"
-    old = dataclasses.replace(SHORT, mujoco_integrator="implicitfast")
+    old = dataclasses.replace(SHORT, mujoco_integrator="implicitfast", mujoco_reference="per-joint")
     job = _job(_task({"C": "C addf AJ1(2,3,4) addf B"}, old))
     assert job_key(job) == before
     assert job_key(dataclasses.replace(job, settings=SHORT)) != before

@@ -204,7 +204,11 @@ def _by_hand(robot: Robot, settings: SimSettings) -> tuple[list[float], float]:
                 data.ctrl[:] = wanted
             else:
                 error = settings.servo_gain * (wanted - data.qpos[compiled.angles])
-                data.qvel[compiled.references] = np.clip(error, -1.0, 1.0)
+                if compiled.shared:
+                    model.wrap_prm[compiled.coefficients] = -np.clip(error, -1.0, 1.0)
+                    data.qvel[compiled.references] = 1.0
+                else:
+                    data.qvel[compiled.references] = np.clip(error, -1.0, 1.0)
         mujoco.mj_step(model, data)
         v = data.qvel[compiled.dofs].copy()
         if settings.servo == "position":
@@ -219,15 +223,20 @@ def _by_hand(robot: Robot, settings: SimSettings) -> tuple[list[float], float]:
     return torques, energy
 
 
-@pytest.mark.parametrize("integrator", ["euler", "implicitfast"])
+@pytest.mark.parametrize(
+    ("integrator", "reference"),
+    [("euler", "shared"), ("euler", "per-joint"), ("implicitfast", "per-joint")],
+)
 @pytest.mark.parametrize(
     ("servo", "power"),
     [("velocity", "positive"), ("velocity", "absolute"), ("position", "positive")],
 )
 def test_energy_is_the_integral_of_the_delivered_power(
-    servo: str, power: str, integrator: str
+    servo: str, power: str, integrator: str, reference: str
 ) -> None:
-    settings = dataclasses.replace(SHORT, servo=servo, power=power, mujoco_integrator=integrator)
+    settings = dataclasses.replace(
+        SHORT, servo=servo, power=power, mujoco_integrator=integrator, mujoco_reference=reference
+    )
     log = Log()
     m = run(mover(), settings, log)
     torques, expected = _by_hand(mover(), settings)
@@ -236,7 +245,11 @@ def test_energy_is_the_integral_of_the_delivered_power(
     # Under Euler a velocity servo's torque, read back from its reference's change of
     # velocity, differs from the solver's friction force by the solver's residual: at
     # worst 1e-4 N m on a step where the friction saturates (0.06% of the effort).
+    # A shared reference's torques come from torque sensors, which follow the solver's
+    # accelerations too: up to 1e-3 N m on such a step.
     rel, tau_abs = (2e-5, 2e-4) if (servo, integrator) == ("velocity", "euler") else (1e-7, 1e-9)
+    if (servo, reference) == ("velocity", "shared"):
+        rel, tau_abs = 5e-5, 1.5e-3
     assert m.energy == pytest.approx(expected, rel=rel)
     assert sum(energies(log)) == pytest.approx(expected, rel=rel)
     recorded = [tau for step in log.steps for tau in step[1]]
@@ -249,9 +262,10 @@ def test_absolute_power_uses_more_than_positive() -> None:
     assert absolute.energy > positive.energy > 0.0
 
 
-def _peak_torque(servo: str, driving: bool = False) -> float:
+def _peak_torque(servo: str, driving: bool = False, reference: str = "shared") -> float:
     log = Log()
-    run(mover(), dataclasses.replace(SHORT, duration=4.0, servo=servo), log)
+    settings = dataclasses.replace(SHORT, duration=4.0, servo=servo, mujoco_reference=reference)
+    run(mover(), settings, log)
     return max(
         abs(tau)
         for _, torques, velocities, _ in log.steps
@@ -260,8 +274,37 @@ def _peak_torque(servo: str, driving: bool = False) -> float:
     )
 
 
-def test_a_velocity_servo_gives_at_most_its_effort_and_reaches_it() -> None:
-    assert 0.9 * 0.17658 < _peak_torque("velocity") <= 0.17658 + 1e-9
+@pytest.mark.parametrize(("reference", "over"), [("per-joint", 1e-9), ("shared", 1e-3)])
+def test_a_velocity_servo_gives_at_most_its_effort_and_reaches_it(
+    reference: str, over: float
+) -> None:
+    # A shared reference reads its torques from sensors: within 1e-3 N m of the friction.
+    peak = _peak_torque("velocity", reference=reference)
+    assert 0.9 * 0.17658 < peak <= 0.17658 + over
+
+
+def test_a_shared_reference_reads_the_torque_against_a_hinge_limit() -> None:
+    # Pushed into either bound, the servo's read torque is its friction force, not the
+    # limit's reaction added to it.
+    _, urdf = hinge_with_brick()
+    compiled = compile_robot(urdf, SHORT)
+    model = compiled.model
+    assert compiled.shared
+    for command in (1.0, -1.0):
+        data = mujoco.MjData(model)
+        data.qpos[:] = compiled.start
+        model.wrap_prm[compiled.coefficients] = -command
+        pushed = 0.0
+        for _ in range(600):
+            data.qvel[compiled.references] = 1.0
+            mujoco.mj_step(model, data)
+            readings = data.sensordata.reshape(compiled.joints, 4)
+            angle = data.qpos[compiled.angles]
+            torque = (readings[:, :3] * compiled.axes).sum(1) + np.sign(angle) * readings[:, 3]
+            friction = _friction_torques(model, data, compiled.joints)
+            assert torque == pytest.approx(friction, abs=1e-4)
+            pushed = max(pushed, float(readings[:, 3].max()))
+        assert pushed > 0.1  # the limit did push back
 
 
 def test_a_driving_position_servo_gives_at_most_its_stall_torque() -> None:

@@ -16,7 +16,7 @@ from revolt.store import open_store
 REPO = Path(__file__).resolve().parents[1]
 SCALE = {"repetitions", "evolution.mu", "evolution.lam", "evolution.generations"}
 #: And the integrator the documented studies ran with (MuJoCo's default since is Euler).
-RECORDED = {"simulation.mujoco_integrator"}
+RECORDED = {"simulation.mujoco_integrator", "simulation.mujoco_reference"}
 #: Each study and what it changes against the reference of its formulation.
 STUDIES = {
     "battery-seeded": {"evolution.seed_from"},

@@ -26,7 +26,7 @@ __all__ = ["PhenotypeCache", "job_key", "reusable"]
 #: Settings added after keys were first stored, with the value that means the behaviour
 #: from before. At that value a setting is left out of the key, so the keys stored in
 #: older databases still find their robots.
-_ADDED_LATER = {"mujoco_integrator": "implicitfast"}
+_ADDED_LATER = {"mujoco_integrator": "implicitfast", "mujoco_reference": "per-joint"}
 
 
 def job_key(job: Job) -> str:

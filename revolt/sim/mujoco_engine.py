@@ -276,6 +276,10 @@ class _Episode:
         top = s.servo_speed
         error = s.servo_gain * (wanted - self.state[self.angles])
         command = np.minimum(np.maximum(error, -top), top)
+        if robot.shared:  # the one reference turns at 1 rad/s, each tendon scaled by its command
+            robot.model.wrap_prm[robot.coefficients] = -command
+            self.state[self.references] = 1.0
+            return
         self.state[self.references] = command
         self.reference_before[row] = command
 
@@ -349,6 +353,15 @@ class _Episode:
         with np.errstate(all="ignore"):
             if robot.servo == "position":
                 torques = self.sensors[:rows, : robot.joints] - robot.damping * velocities
+            elif robot.shared:
+                # Per servo: its hinge's torque sensor (3 values) and limit force (1). The
+                # sensor's axial part is the servo's torque plus the limit's, which pushes
+                # down from the upper bound and up from the lower (the ranges straddle 0).
+                readings = self.sensors[:rows].reshape(rows, robot.joints, 4)
+                axial = readings[:, :, 0] * robot.axes[:, 0]
+                axial += readings[:, :, 1] * robot.axes[:, 1]
+                axial += readings[:, :, 2] * robot.axes[:, 2]
+                torques = axial + np.sign(states[:, self.angles]) * readings[:, :, 3]
             else:
                 # The tendon's friction is the only force on a reference hinge; a period's
                 # first step starts from the commanded velocity, the others where the last

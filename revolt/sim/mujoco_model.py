@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import logging
 import xml.etree.ElementTree as ElementTree
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -65,6 +65,9 @@ REFERENCE_INERTIA = 100.0
 #: two steps) and an impedance near 1, so the hinge is at the commanded velocity within a
 #: step or two (PyBullet's motor within one).
 _FRICTION_IMPEDANCE = (0.99, 0.999, 0.001, 0.5, 2.0)
+#: Rotor inertia (kg m^2) of the shared reference: nine servos at their effort for a control
+#: period change its 1 rad/s by 2e-5 (it is set back at every control step).
+SHARED_REFERENCE_INERTIA = 1e4
 _log = logging.getLogger(__name__)
 
 
@@ -108,7 +111,11 @@ class Robot:
 
     ``angles`` and ``dofs`` index ``qpos`` and ``qvel`` for each hinge in joint order;
     ``references`` index ``qvel`` for the velocity servos' reference hinges (empty for
-    position servos) and ``reference_inertia`` is their diagonal of the mass matrix;
+    position servos; one for a shared reference) and ``reference_inertia`` is their
+    diagonal of the mass matrix; with a shared reference, ``coefficients`` index
+    ``wrap_prm`` for each servo tendon's reference coefficient (minus the command) and
+    ``axes`` are the hinges' axes in their bodies' frames, where each hinge's torque sensor
+    reads;
     ``damping`` is each hinge's joint damping (zero for velocity servos). ``start`` is the
     initial ``qpos``, ``core`` the core's body and ``centre`` its centre of mass in its frame.
     """
@@ -123,6 +130,9 @@ class Robot:
     start: Array
     core: int
     centre: tuple[float, float, float]
+    shared: bool = False
+    coefficients: Index = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    axes: Array = field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def joints(self) -> int:
@@ -169,7 +179,11 @@ def compile_robot(urdf: str, settings: SimSettings, visual: bool = False) -> Rob
     spec = _spec(urdf)
     _set_physics(spec, settings)
     _set_contacts(spec, settings)
+    if _shared(settings):
+        _add_shared_servos(spec, hinges, settings.timestep)
     for index, servo in enumerate(hinges):
+        if _shared(settings):
+            continue
         if settings.servo == "velocity":
             _add_velocity_servo(spec, index, servo, settings.timestep)
         else:
@@ -183,13 +197,23 @@ def compile_robot(urdf: str, settings: SimSettings, visual: bool = False) -> Rob
     return _robot(model, hinges, settings)
 
 
+def _shared(settings: SimSettings) -> bool:
+    return settings.servo == "velocity" and settings.mujoco_reference == "shared"
+
+
 def _robot(model: mujoco.MjModel, hinges: list[Servo], settings: SimSettings) -> Robot:
     ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, s.name) for s in hinges]
     references = []
-    if settings.servo == "velocity":
+    shared = _shared(settings) and bool(hinges)
+    if shared:
+        joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "reference")
+        references.append(model.jnt_dofadr[joint])
+    elif settings.servo == "velocity":
         for index in range(len(hinges)):
             joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"reference{index}")
             references.append(model.jnt_dofadr[joint])
+    # Each servo tendon wraps its hinge first, then the shared reference.
+    coefficients = [model.tendon_adr[k] + 1 for k in range(len(hinges))] if shared else []
     damping = [s.damping if settings.servo == "position" else 0.0 for s in hinges]
     core = int(model.jnt_bodyid[0])  # the free joint, added first
     return Robot(
@@ -204,6 +228,9 @@ def _robot(model: mujoco.MjModel, hinges: list[Servo], settings: SimSettings) ->
         start=_start_qpos(model, core, settings.drop_height),
         core=core,
         centre=tuple(float(v) for v in model.body_ipos[core]),  # type: ignore[arg-type]
+        shared=shared,
+        coefficients=np.array(coefficients, dtype=np.intp),
+        axes=np.array([model.jnt_axis[i] for i in ids], dtype=np.float64).reshape(-1, 3),
     )
 
 
@@ -283,6 +310,50 @@ def _add_velocity_servo(spec: mujoco.MjSpec, index: int, servo: Servo, timestep:
     tendon.solimp_friction = _FRICTION_IMPEDANCE
     tendon.wrap_joint(servo.name, 1.0)
     tendon.wrap_joint(f"reference{index}", -1.0)
+
+
+def _add_shared_servos(spec: mujoco.MjSpec, hinges: list[Servo], timestep: float) -> None:
+    """One reference hinge for all servos, a friction tendon and a torque sensor each.
+
+    The reference turns at 1 rad/s; servo k's tendon is ``hinge - c_k x reference`` with
+    ``c_k`` its command, set at every control step, so its friction holds the hinge at
+    ``c_k`` rad/s unless that takes more than the effort, as a reference per servo does.
+    The servos' reactions all land on the one reference, so a servo's torque is read from
+    a torque sensor where its hinge turns (its axial part, less the hinge's limit force).
+    That reading follows the accelerations the solver settled on, which differ from its
+    friction force by its residual: on a step where a servo's friction saturates, up to
+    1e-3 N m (under 1% of the effort), and 5e-5 of the energy.
+    """
+    if not hinges:
+        return
+    body = spec.worldbody.add_body(name="reference", mass=1e-6, inertia=(1e-9,) * 3)
+    body.add_joint(
+        name="reference",
+        type=mujoco.mjtJoint.mjJNT_HINGE,
+        axis=(0.0, 0.0, 1.0),
+        armature=SHARED_REFERENCE_INERTIA,
+    )
+    spec.option.disableflags &= ~mujoco.mjtDisableBit.mjDSBL_SENSOR.value
+    for index, servo in enumerate(hinges):
+        tendon = spec.add_tendon(name=f"servo{index}", frictionloss=servo.effort)
+        tendon.solref_friction = (2.0 * timestep, 1.0)
+        tendon.solimp_friction = _FRICTION_IMPEDANCE
+        tendon.wrap_joint(servo.name, 1.0)
+        tendon.wrap_joint("reference", 0.0)
+        joint = spec.joint(servo.name)
+        joint.parent.add_site(name=f"hinge{index}", pos=joint.pos)
+        spec.add_sensor(
+            name=f"torque{index}",
+            type=mujoco.mjtSensor.mjSENS_TORQUE,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"hinge{index}",
+        )
+        spec.add_sensor(
+            name=f"limit{index}",
+            type=mujoco.mjtSensor.mjSENS_JOINTLIMITFRC,
+            objtype=mujoco.mjtObj.mjOBJ_JOINT,
+            objname=servo.name,
+        )
 
 
 def _add_position_servo(spec: mujoco.MjSpec, index: int, servo: Servo) -> None:

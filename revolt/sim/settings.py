@@ -14,6 +14,8 @@ SERVOS = ("velocity", "position")
 SPEED_TIMES = ("lifetime", "duration")
 #: MuJoCo's integrators revolt offers (``mujoco_integrator``).
 MUJOCO_INTEGRATORS = ("euler", "implicitfast")
+#: How MuJoCo's velocity servos hold their commands (``mujoco_reference``).
+MUJOCO_REFERENCES = ("shared", "per-joint")
 
 
 @dataclass(frozen=True)
@@ -58,7 +60,12 @@ class SimSettings:
     existed). Nothing in revolt's model depends on velocity but the constraints and the
     position servo's joint damping, which Euler integrates implicitly too, so the two take
     the same step up to rounding; Euler skips a second factorisation and costs 8% fewer
-    instructions (docs/PERFORMANCE.md). ``friction`` is the lateral friction of the
+    instructions (docs/PERFORMANCE.md). ``mujoco_reference`` is how MuJoCo's velocity
+    servos hold their commands: ``shared`` (the default), one heavy reference hinge turning
+    at 1 rad/s for all servos, each servo's tendon scaled by its command, or ``per-joint``
+    (before the setting existed), a reference hinge per servo turning at its command; the
+    same servo law, a third fewer degrees of freedom for the solver (docs/ENGINES.md).
+    ``friction`` is the lateral friction of the
     ground and of every robot link. The robot starts at the origin, unrotated, with its
     lowest point ``drop_height`` (m) above the ground; settling counts toward speed.
 
@@ -91,12 +98,14 @@ class SimSettings:
     cone_friction: bool = True
     contact_threshold: float = 0.005
     mujoco_integrator: str = "euler"
+    mujoco_reference: str = "shared"
 
     def __post_init__(self) -> None:
         _check_choice("engine", self.engine, ENGINES)
         _check_choice("servo", self.servo, SERVOS)
         _check_choice("speed_time", self.speed_time, SPEED_TIMES)
         _check_choice("mujoco_integrator", self.mujoco_integrator, MUJOCO_INTEGRATORS)
+        _check_choice("mujoco_reference", self.mujoco_reference, MUJOCO_REFERENCES)
         _check_range("servo_gain", self.servo_gain, 0.0, 1000.0, "1/s")
         _check_range("servo_speed", self.servo_speed, 0.0, 1000.0, "rad/s")
         for key in ("self_collision", "cone_friction"):
