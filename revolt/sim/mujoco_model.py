@@ -17,6 +17,9 @@ Servos (``SimSettings.servo``):
   the hinge at the reference's velocity unless that takes more than the effort, and the
   reference, far heavier than anything it drags, keeps its velocity. The torque the servo
   delivers is the friction force, read back from the reference's change of velocity.
+  That is ``mujoco_reference = "per-joint"``; by default (``"shared"``) one reference turns
+  at 1 rad/s for all servos and each tendon is scaled by its command
+  (:func:`_add_shared_servos`), which spares the solver a degree of freedom per servo.
 - ``position`` (revolt 0.1): a motor with back-EMF, joint damping ``effort / velocity``
   (stall torque = effort at rest, no-load speed = URDF velocity) and a position actuator of
   gain ``POSITION_BANDWIDTH`` x that damping, clamped to the effort. A position actuator
