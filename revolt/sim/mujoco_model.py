@@ -184,13 +184,12 @@ def compile_robot(urdf: str, settings: SimSettings, visual: bool = False) -> Rob
     _set_contacts(spec, settings)
     if _shared(settings):
         _add_shared_servos(spec, hinges, settings.timestep)
-    for index, servo in enumerate(hinges):
-        if _shared(settings):
-            continue
-        if settings.servo == "velocity":
-            _add_velocity_servo(spec, index, servo, settings.timestep)
-        else:
-            _add_position_servo(spec, index, servo)
+    else:
+        for index, servo in enumerate(hinges):
+            if settings.servo == "velocity":
+                _add_velocity_servo(spec, index, servo, settings.timestep)
+            else:
+                _add_position_servo(spec, index, servo)
     if visual:
         _add_visuals(spec)
     try:
@@ -256,7 +255,7 @@ def _set_physics(spec: mujoco.MjSpec, settings: SimSettings) -> None:
     (MuJoCo would otherwise silently put the robot back at its start). Stages the model
     has nothing for are switched off, since MuJoCo would still walk through them every
     step: equality constraints and springs, and for velocity servos actuators, damping
-    and sensors too.
+    and sensors too (sensors unless one reference is shared).
 
     Islands are off: the servos' tendons tie every hinge to its reference, so a robot is
     always one island, and finding it anew at every step was 4% of the work for nothing
@@ -267,11 +266,13 @@ def _set_physics(spec: mujoco.MjSpec, settings: SimSettings) -> None:
     option.gravity = (0.0, 0.0, GRAVITY)
     option.integrator = _INTEGRATORS[settings.mujoco_integrator]
     option.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET.value
-    for unused in ("mjDSBL_EQUALITY", "mjDSBL_SPRING", "mjDSBL_ISLAND"):
-        option.disableflags |= getattr(mujoco.mjtDisableBit, unused).value
+    unused = ["mjDSBL_EQUALITY", "mjDSBL_SPRING", "mjDSBL_ISLAND"]
     if settings.servo == "velocity":
-        for unused in ("mjDSBL_ACTUATION", "mjDSBL_DAMPER", "mjDSBL_SENSOR"):
-            option.disableflags |= getattr(mujoco.mjtDisableBit, unused).value
+        unused += ["mjDSBL_ACTUATION", "mjDSBL_DAMPER"]
+        if not _shared(settings):  # a shared reference reads its torques from sensors
+            unused.append("mjDSBL_SENSOR")
+    for flag in unused:
+        option.disableflags |= getattr(mujoco.mjtDisableBit, flag).value
 
 
 def _set_contacts(spec: mujoco.MjSpec, settings: SimSettings) -> None:
@@ -299,20 +300,8 @@ def _set_contacts(spec: mujoco.MjSpec, settings: SimSettings) -> None:
 
 def _add_velocity_servo(spec: mujoco.MjSpec, index: int, servo: Servo, timestep: float) -> None:
     """A reference hinge on the world and a friction tendon tying the hinge to it."""
-    # A body with a dof needs some mass; this one has no geoms and sits on its own axis,
-    # so gravity gives it no torque and nothing touches it.
-    body = spec.worldbody.add_body(name=f"reference{index}", mass=1e-6, inertia=(1e-9,) * 3)
-    body.add_joint(
-        name=f"reference{index}",
-        type=mujoco.mjtJoint.mjJNT_HINGE,
-        axis=(0.0, 0.0, 1.0),
-        armature=REFERENCE_INERTIA,
-    )
-    tendon = spec.add_tendon(name=f"servo{index}", frictionloss=servo.effort)
-    tendon.solref_friction = (2.0 * timestep, 1.0)
-    tendon.solimp_friction = _FRICTION_IMPEDANCE
-    tendon.wrap_joint(servo.name, 1.0)
-    tendon.wrap_joint(f"reference{index}", -1.0)
+    _add_reference(spec, f"reference{index}", REFERENCE_INERTIA)
+    _add_servo_tendon(spec, index, servo, timestep, f"reference{index}", -1.0)
 
 
 def _add_shared_servos(spec: mujoco.MjSpec, hinges: list[Servo], timestep: float) -> None:
@@ -329,20 +318,9 @@ def _add_shared_servos(spec: mujoco.MjSpec, hinges: list[Servo], timestep: float
     """
     if not hinges:
         return
-    body = spec.worldbody.add_body(name="reference", mass=1e-6, inertia=(1e-9,) * 3)
-    body.add_joint(
-        name="reference",
-        type=mujoco.mjtJoint.mjJNT_HINGE,
-        axis=(0.0, 0.0, 1.0),
-        armature=SHARED_REFERENCE_INERTIA,
-    )
-    spec.option.disableflags &= ~mujoco.mjtDisableBit.mjDSBL_SENSOR.value
+    _add_reference(spec, "reference", SHARED_REFERENCE_INERTIA)
     for index, servo in enumerate(hinges):
-        tendon = spec.add_tendon(name=f"servo{index}", frictionloss=servo.effort)
-        tendon.solref_friction = (2.0 * timestep, 1.0)
-        tendon.solimp_friction = _FRICTION_IMPEDANCE
-        tendon.wrap_joint(servo.name, 1.0)
-        tendon.wrap_joint("reference", 0.0)
+        _add_servo_tendon(spec, index, servo, timestep, "reference", 0.0)
         joint = spec.joint(servo.name)
         joint.parent.add_site(name=f"hinge{index}", pos=joint.pos)
         spec.add_sensor(
@@ -357,6 +335,28 @@ def _add_shared_servos(spec: mujoco.MjSpec, hinges: list[Servo], timestep: float
             objtype=mujoco.mjtObj.mjOBJ_JOINT,
             objname=servo.name,
         )
+
+
+def _add_reference(spec: mujoco.MjSpec, name: str, inertia: float) -> None:
+    """A reference hinge on the world with rotor inertia ``inertia`` (kg m^2)."""
+    # A body with a dof needs some mass; this one has no geoms and sits on its own axis,
+    # so gravity gives it no torque and nothing touches it.
+    body = spec.worldbody.add_body(name=name, mass=1e-6, inertia=(1e-9,) * 3)
+    body.add_joint(
+        name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=(0.0, 0.0, 1.0), armature=inertia
+    )
+
+
+def _add_servo_tendon(
+    spec: mujoco.MjSpec, index: int, servo: Servo, timestep: float, reference: str, weight: float
+) -> None:
+    """Tendon ``hinge + weight x reference`` with the servo's effort as friction loss (a
+    shared reference's weight is minus the command, written at every control step)."""
+    tendon = spec.add_tendon(name=f"servo{index}", frictionloss=servo.effort)
+    tendon.solref_friction = (2.0 * timestep, 1.0)
+    tendon.solimp_friction = _FRICTION_IMPEDANCE
+    tendon.wrap_joint(servo.name, 1.0)
+    tendon.wrap_joint(reference, weight)
 
 
 def _add_position_servo(spec: mujoco.MjSpec, index: int, servo: Servo) -> None:
