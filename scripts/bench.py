@@ -1,7 +1,8 @@
 """Benchmark of revolt's evaluation (run by ``make bench``).
 
-For three fixed robots (core + 1 joint, a 10-joint snake, the largest body the paper's
-limits allow: 10 joints and 20 bricks) it compares the wall time of a full
+For three fixed robots (core + 1 joint, a snake of as many joints as the body limits
+allow, and the largest body they allow: 9 joints and 11 bricks under the original's
+counting) it compares the CPU time of a full
 evaluation (develop, URDF, reset, load, battery, measures, checks)
 with the floor: a bare PyBullet loop that steps the same loaded robot for the same number
 of steps and sends it the same servo commands, and nothing else. Both runs produce the
@@ -24,6 +25,7 @@ last line printed is one JSON object with the figures.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import resource
@@ -37,13 +39,11 @@ from typing import Any
 import bench_evolved
 import engines
 import numpy as np
-import pybullet as pb
 
-from revolt.body import BodySettings, Robot, develop, to_urdf
+from revolt.body import BodySettings, develop
 from revolt.executors import EvalTask, EvaluationPool
 from revolt.genotype import Genotype, GenotypeSettings, Symbol, from_json, random_genotype, to_json
 from revolt.sim import Job, SimSettings, simulate
-from revolt.sim.pybullet_engine import get_world
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -65,27 +65,40 @@ def _genotype(sentence: Sequence[Symbol]) -> str:
     return to_json(Genotype(rules))
 
 
-def _arm(mount: str, extra_joint: bool) -> list[Symbol]:
-    """Joint, two bricks, joint, two bricks, joint, three bricks; then back to the core."""
-    add, brick = Symbol("addf"), Symbol("B")
-    arm = [Symbol(mount), _joint("AJ1", 1.2), add, brick, add, brick, add, _joint("AJ2", 1.7)]
-    arm += [add, brick, add, brick, add, _joint("AJ1", 2.1), add, brick, add, brick, add, brick]
-    if extra_joint:
-        arm += [add, _joint("AJ2", 2.5)]
-    return arm + [Symbol("moveb")] * 12
+def _arm(mount: str, pattern: str, phase: float) -> list[Symbol]:
+    """An arm from the core: ``J`` a joint (lifting and swinging by turns), ``B`` a brick,
+    each on the front of the last; then back to the core."""
+    arm: list[Symbol] = [Symbol(mount)]
+    for k, kind in enumerate(pattern):
+        if k:
+            arm.append(Symbol("addf"))
+        if kind == "B":
+            arm.append(Symbol("B"))
+        else:
+            arm.append(_joint("AJ1" if k % 2 == 0 else "AJ2", phase + k / 10))
+    return arm + [Symbol("moveb")] * len(pattern)
 
 
 def fixed_robots() -> dict[str, str]:
-    """Genotype JSON of the three benchmark robots, checked against their intended size."""
+    """Genotype JSON of the three benchmark robots, checked against their intended size.
+
+    The snake and the largest body have as many joints as the body limits allow
+    (``joint_cap``); the largest has as many bricks besides as ``max_bricks`` leaves.
+    """
+    joints = LIMITS.joint_cap
     snake: list[Symbol] = []
-    for k in range(10):
+    for k in range(joints):
         snake += [Symbol("addf"), _joint("AJ1" if k % 2 == 0 else "AJ2", 1.0 + k / 10)]
+    # Two arms of three joints and five bricks, then the last joints beside one brick.
+    largest = _arm("addf", "JBBJBBJB", 1.2) + _arm("addl", "JBBJBBJB", 1.7)
+    largest += _arm("addr", "JB" + "J" * (joints - 7), 2.1)
     robots = {
         "small": _genotype([Symbol("addf"), _joint("AJ1", 1.0), Symbol("moveb")]),
         "snake": _genotype(snake),
-        "largest": _genotype(_arm("addf", False) + _arm("addl", False) + _arm("addr", True)),
+        "largest": _genotype(largest),
     }
-    expected = {"small": (1, 0), "snake": (10, 0), "largest": (10, 20)}
+    bricks = LIMITS.max_bricks - joints  # the revolve rule caps joints and bricks together
+    expected = {"small": (1, 0), "snake": (joints, 0), "largest": (joints, bricks)}
     for name, text in robots.items():
         body = develop(from_json(text), LIMITS, 3).body
         if (body.joints, body.bricks) != expected[name]:
@@ -93,49 +106,23 @@ def fixed_robots() -> dict[str, str]:
     return robots
 
 
-def floor_run(robot: Robot, settings: SimSettings, steps: int) -> tuple[float, tuple[float, ...]]:
-    """Seconds of the bare loop (setup excluded) and the core's final pose."""
-    world = get_world()
-    world.reset(settings)
-    body = world.load(to_urdf(robot), settings)
-    joints = world.revolute_joints(body)
-    limits = [pb.getJointInfo(body, j, physicsClientId=world.client)[10:12] for j in joints]
-    every = settings.control_every
-    plan = {s: robot.brain.targets(s * settings.timestep).tolist() for s in range(0, steps, every)}
-    client = world.client
-    started = time.perf_counter()
-    for step in range(steps):
-        targets = plan.get(step)
-        if targets is not None:
-            for joint, target, (effort, velocity) in zip(joints, targets, limits, strict=True):
-                pb.setJointMotorControl2(
-                    body,
-                    joint,
-                    pb.POSITION_CONTROL,
-                    targetPosition=target,
-                    force=effort,
-                    maxVelocity=velocity,
-                    physicsClientId=client,
-                )
-        pb.stepSimulation(physicsClientId=client)
-    elapsed = time.perf_counter() - started
-    position, orientation = pb.getBasePositionAndOrientation(body, physicsClientId=client)
-    return elapsed, (*position, *orientation)
-
-
 def overhead(robots: dict[str, str], settings: SimSettings, repeats: int) -> dict[str, Any]:
-    """Best-of-``repeats`` times of revolt and of the floor for each robot."""
+    """Least CPU time of ``repeats`` of revolt and of the floor for each robot.
+
+    revolt's time includes developing the genotype and writing the URDF; the floor loop
+    (``bench_evolved.floor_cpu``) excludes its set-up.
+    """
     rows: dict[str, Any] = {}
     for name, text in robots.items():
-        robot = develop(from_json(text), LIMITS, 3)
         revolt_best = floor_best = float("inf")
         for _ in range(repeats):
-            started = time.perf_counter()
+            started = time.process_time()
             task = EvalTask(text, GenotypeSettings(), LIMITS, settings)
-            measures = simulate(task.job(task.develop()))
-            revolt_best = min(revolt_best, time.perf_counter() - started)
+            job = task.job(task.develop())
+            measures = simulate(job)
+            revolt_best = min(revolt_best, time.process_time() - started)
             steps = round(measures.lifetime / settings.timestep)
-            floor_s, pose = floor_run(robot, settings, steps)
+            floor_s, pose = bench_evolved.floor_cpu(job, steps)
             floor_best = min(floor_best, floor_s)
             if pose != measures.final_pose:
                 sys.exit(f"bench: the floor loop of {name} did not reproduce revolt's run")
@@ -280,8 +267,8 @@ def memory_part(args: argparse.Namespace) -> dict[str, Any]:
 
 def evolved_part(args: argparse.Namespace) -> dict[str, Any]:
     """The evolved set at the protocol's settings; the schedule and cost from its CPU."""
-    config = bench_evolved.protocol()
-    rows = bench_evolved.load_set(args.set)
+    config = bench_evolved.protocol(duration=args.set_duration)
+    rows = bench_evolved.load_set(args.set, args.set_robots)
     with ForeignLoad() as load:
         timed = bench_evolved.time_set(config, rows)
     summary = bench_evolved.evolved_summary(timed)
@@ -311,7 +298,7 @@ def evolved_part(args: argparse.Namespace) -> dict[str, Any]:
         reused = bench_evolved.reuse_share(args.reuse_db)
     else:
         with tempfile.TemporaryDirectory() as folder:
-            reused = bench_evolved.short_run_reuse(Path(folder))
+            reused = bench_evolved.short_run_reuse(Path(folder), profile=args.reuse_profile)
     hours = bench_evolved.protocol_core_hours(summary["evolved_cpu_s_per_eval"], reused)
     print(
         f"cost     cache reuse {reused:.3f}; the paper's protocol "
@@ -368,7 +355,11 @@ def engines_part(args: argparse.Namespace) -> dict[str, Any]:
         {"pybullet": "paper", "mujoco": "paper-mujoco"},
         {"pybullet": None, "mujoco": None},
     )
-    robots = engines.benchmark_set(args.set)
+    robots = engines.benchmark_set(args.set)[: args.set_robots]
+    if args.set_duration is not None:
+        for engine, config in configs.items():
+            simulation = dataclasses.replace(config.simulation, duration=args.set_duration)
+            configs[engine] = dataclasses.replace(config, simulation=simulation)
     with ForeignLoad() as load:
         pairs = [
             engines.compare(name, genotype, configs, evolved, k % 2 == 1, args.repeats)
@@ -418,7 +409,19 @@ def main() -> None:
         "--set", type=Path, default=bench_evolved.SET, help="the evolved-population set"
     )
     parser.add_argument(
+        "--set-robots", type=int, default=None, help="only the set's first N robots"
+    )
+    parser.add_argument(
+        "--set-duration",
+        type=float,
+        default=None,
+        help="simulated s per robot of the set (default: the protocol's)",
+    )
+    parser.add_argument(
         "--reuse-db", type=Path, default=None, help="a run whose cache reuse to report"
+    )
+    parser.add_argument(
+        "--reuse-profile", default="repro", help="the profile of the short run measuring reuse"
     )
     args = parser.parse_args()
     parts = args.parts.split(",")

@@ -78,15 +78,22 @@ class Timed:
     measures: Measures
 
 
-def protocol(profile: str = "paper") -> ExperimentConfig:
-    """The paper's protocol as experiments.toml gives it (first experiment)."""
-    return load_config(REPO / "experiments.toml", profile)[0]
+def protocol(profile: str = "paper", duration: float | None = None) -> ExperimentConfig:
+    """The paper's protocol as experiments.toml gives it (first experiment), at another
+    simulated ``duration`` if one is given (a smoke run)."""
+    config = load_config(REPO / "experiments.toml", profile)[0]
+    if duration is None:
+        return config
+    return dataclasses.replace(
+        config, simulation=dataclasses.replace(config.simulation, duration=duration)
+    )
 
 
-def load_set(path: Path = SET) -> list[dict[str, str]]:
-    """The robots of the set (its first line says how it was made)."""
+def load_set(path: Path = SET, count: int | None = None) -> list[dict[str, str]]:
+    """The robots of the set (its first line says how it was made), the first ``count``
+    of them if given."""
     lines = path.read_text(encoding="utf-8").splitlines()
-    return [json.loads(line) for line in lines[1:] if line.strip()]
+    return [json.loads(line) for line in lines[1:] if line.strip()][:count]
 
 
 def jobs(config: ExperimentConfig, rows: Sequence[dict[str, str]]) -> list[tuple[Job, float]]:
@@ -284,14 +291,14 @@ def reuse_share(db: Path) -> float:
     return float(np.mean([o.reused for o in overview]))
 
 
-def short_run_reuse(folder: Path, workers: int = 2) -> float:
-    """Evolve a short ``repro``-like run into ``folder`` and return its cache reuse."""
+def short_run_reuse(folder: Path, workers: int = 2, profile: str = "repro") -> float:
+    """Evolve a short ``profile``-like run into ``folder`` and return its cache reuse."""
     overrides = {
         "repetitions": 1,
         "simulation": {"duration": 5.0},
         "executor": {"workers": workers},
     }
-    configs = load_config(REPO / "experiments.toml", "repro", overrides=overrides)
+    configs = load_config(REPO / "experiments.toml", profile, overrides=overrides)
     db = folder / "reuse.db"
     with open_store(db) as store:
         run_experiments(configs, store)

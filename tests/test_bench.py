@@ -1,0 +1,56 @@
+"""``make bench`` kept working: scripts/bench.py end to end, every part, a few simulated
+seconds each.
+
+The benchmark checks itself as it goes (the fixed robots have the sizes the body limits
+allow, the bare PyBullet loops reproduce revolt's paths), so a run that exits 0 and
+prints its JSON is a benchmark that still measures what it says.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: Every part ``make bench`` runs, shortened: under a second of simulated time per robot.
+SMOKE = [
+    "--duration", "0.5", "--repeats", "1", "--pool-tasks", "4", "--pool-duration", "0.5",
+    "--memory-evals", "10", "--set-robots", "2", "--set-duration", "0.5",
+    "--reuse-profile", "tiny",
+]  # fmt: skip
+
+
+@pytest.mark.slow
+def test_bench_runs_every_default_part_and_prints_its_json(tmp_path: Path) -> None:
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    done = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "bench.py"), *SMOKE],
+        capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert set(result["overhead_ratio_per_robot"]) == {"small", "snake", "largest"}
+    assert all(ratio > 0.0 for ratio in result["overhead_ratio_per_robot"].values())
+    assert result["robots"] == 2
+    assert result["evolved_steps_per_s"] > 0
+    assert 0.0 <= result["idle_share"] <= 1.0
+    assert 0.0 <= result["cache_reuse_share"] <= 1.0
+    assert result["pool_speedup"] > 0.0
+    assert result["mujoco_cpu_s_per_eval"] > 0.0
+    for line in ("small", "snake", "largest", "pool", "memory", "evolved", "engines"):
+        assert any(row.startswith(line) for row in done.stderr.splitlines()), line
+
+
+def test_bench_refuses_an_unknown_part() -> None:
+    done = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "bench.py"), "--parts", "overhead,nope"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert "unknown parts ['nope']" in done.stderr
