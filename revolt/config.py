@@ -66,7 +66,7 @@ _RUN_KEYS: dict[str, type] = {"seed": int, "repetitions": int}
 #: config stored by an older revolt lacks the settings added since, and a missing one
 #: means the behaviour of the version that wrote it, which is not always today's default.
 LEGACY: dict[str, dict[str, Any]] = {
-    "genotype": {"sensors": False, "mutation": "replace"},
+    "genotype": {"sensors": False, "mutation": "replace", "mutation_mix": "uniform"},
     "body": {"limit_rule": "separate", "mount": "used", "back_slot": False, "layout": "flat"},
     "simulation": {
         "servo": "position",
@@ -77,7 +77,12 @@ LEGACY: dict[str, dict[str, Any]] = {
         "mujoco_integrator": "implicitfast",
         "mujoco_reference": "per-joint",
     },
-    "evolution": {"tournament": "distinct", "parent_fitness": "formulation"},
+    "evolution": {
+        "tournament": "distinct",
+        "parent_fitness": "formulation",
+        "survivor_k": None,
+        "paired": True,
+    },
 }
 
 

@@ -97,7 +97,7 @@ def run_experiments(
             if current is None or current[0] != config.executor:
                 stack.close()
                 current = (config.executor, stack.enter_context(open_executor(config.executor)))
-            seeds = repetition_seeds(config.seed, config.repetitions)
+            seeds = experiment_seeds(config)
             for repetition, seed in enumerate(seeds):
                 where = _Where(store, current[1], cache, stale_after)
                 _run_repetition(where, config, experiment_id, repetition, seed, report)
@@ -124,6 +124,12 @@ def _cache(store: Store, configs: Sequence[ExperimentConfig]) -> PhenotypeCache 
 
 class ExperimentExists(UsageError):
     """The experiment is stored already and the caller did not ask to resume it."""
+
+
+def experiment_seeds(config: ExperimentConfig) -> list[int]:
+    """The repetitions' seeds: the experiment's own streams, or the shared ones if paired."""
+    stream = None if config.evolution.paired else config.name
+    return repetition_seeds(config.seed, config.repetitions, stream)
 
 
 def check_configs(configs: Sequence[ExperimentConfig]) -> None:

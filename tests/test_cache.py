@@ -169,12 +169,17 @@ def test_results_are_identical_with_the_cache_on_and_off(tmp_path: Path) -> None
 
 @pytest.mark.slow
 def test_a_resumed_run_reuses_what_the_database_simulated(tmp_path: Path) -> None:
-    # The second experiment's robots are the first one's again (same seed, same settings
-    # but its formulation): a driver that starts on the same database seeds its cache
-    # from the stored evaluations and simulates none of the initial population.
+    # With paired streams the second experiment's robots are the first one's again (same
+    # seed, same settings but its formulation): a driver that starts on the same database
+    # seeds its cache from the stored evaluations and simulates none of the initial
+    # population.
     db = tmp_path / "r.db"
-    _evolve(db, "--experiment", "baseline")
-    _evolve(db, "--experiment", "battery")
+    paired = tmp_path / "paired.toml"
+    text = CONFIG.read_text(encoding="utf-8")
+    section = "[protocol.evolution]\n"
+    paired.write_text(text.replace(section, f"{section}paired = true\n"), encoding="utf-8")
+    _evolve(db, "--experiment", "baseline", "--config", str(paired))
+    _evolve(db, "--experiment", "battery", "--config", str(paired))
     with open_store(db, create=False) as store:
         frame = store.export_frame()
         first = frame[(frame["experiment"] == "battery") & (frame["born"] == 0)]

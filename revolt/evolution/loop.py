@@ -9,6 +9,7 @@ uninterrupted run would have drawn.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Generic
@@ -62,17 +63,25 @@ class GenerationResult(Generic[G, M]):
         return Population(self.generation, self.survivors)
 
 
-def repetition_seeds(experiment_seed: int, n: int) -> list[int]:
+def repetition_seeds(experiment_seed: int, n: int, stream: str | None = None) -> list[int]:
     """``n`` independent seeds for the repetitions of an experiment.
 
     Spawned from the experiment's seed by ``numpy.random.SeedSequence``; each seed fits
-    in 63 bits so it can be stored as a signed 64-bit integer.
+    in 63 bits so it can be stored as a signed 64-bit integer. ``stream`` (an experiment's
+    name) gives its own seeds to each name under the same experiment seed; ``None`` gives
+    every caller the same ones (common random numbers).
     """
     _check_seed(experiment_seed)
     if isinstance(n, bool) or not isinstance(n, int) or n < 0:
         raise UsageError(f"the number of repetitions must be an integer >= 0 (got {n!r})")
-    children = np.random.SeedSequence(experiment_seed).spawn(n)
+    spawn_key = () if stream is None else (_stream_key(stream),)
+    children = np.random.SeedSequence(experiment_seed, spawn_key=spawn_key).spawn(n)
     return [int(child.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1)) for child in children]
+
+
+def _stream_key(name: str) -> int:
+    # A digest, not hash(): the same name must give the same streams in every process.
+    return int.from_bytes(hashlib.sha256(name.encode("utf-8")).digest()[:8], "big")
 
 
 def generation_rng(seed: int, generation: int) -> np.random.Generator:
@@ -272,8 +281,8 @@ def _survivor_indices(
     if settings.formulation == "nsga2" or settings.survivors == "truncation":
         return truncation(fitness, keep)
     if settings.tournament == "revolve":
-        return distinct_winners(fitness, keep, settings.tournament_k, rng)
-    return tournament_survivors(fitness, keep, settings.tournament_k, rng)
+        return distinct_winners(fitness, keep, settings.survivors_k, rng)
+    return tournament_survivors(fitness, keep, settings.survivors_k, rng)
 
 
 def _evaluate(evaluate_map: EvaluateMap[G, M], genotypes: list[G]) -> list[M]:

@@ -28,9 +28,9 @@ class EvolutionSettings:
     Deb's constraint domination).
 
     ``survivors`` applies to the single-objective formulations: ``tournament`` (the
-    paper: mu tournaments of size k over parents and offspring, each winner leaving the
-    pool) or ``truncation`` (the best mu). NSGA-II always keeps its survivors by rank and
-    crowding distance (Deb 2002), the elitist step that defines it.
+    paper: mu tournaments of size ``survivor_k`` over parents and offspring, each winner
+    leaving the pool) or ``truncation`` (the best mu). NSGA-II always keeps its survivors
+    by rank and crowding distance (Deb 2002), the elitist step that defines it.
 
     ``tournament`` is how a tournament draws: ``revolve`` as the original system (its k
     candidates are drawn with replacement; the two parents of a child are two different
@@ -41,6 +41,17 @@ class EvolutionSettings:
     (the original: its NSGA-II experiment picked parents by speed and kept survivors by
     rank and crowding) or ``formulation`` (revolt 0.1: the formulation's own ranking, the
     crowded comparison for NSGA-II).
+
+    ``survivor_k`` is the size of the baseline's survivor tournaments: 2 by default (the
+    original's survivor selection is binary: ``multiple_selection`` with
+    ``tournament_selection``'s default), 4 to use the parents' size as the paper's text
+    may be read; ``None`` (revolt 0.2, what a stored config without the key means) is
+    ``tournament_k``. ``paired`` decides the random streams of the experiments of one
+    file: ``false`` (the default) derives each experiment's repetition seeds from the
+    seed and the experiment's name, so two experiments never share draws (the original
+    seeded nothing, so its experiments were independent); ``true`` (revolt 0.2) gives
+    every experiment the same streams, common random numbers whose comparisons must be
+    paired by repetition.
 
     ``hypervolume_reference`` is the point, in (speed, remaining charge), from which each
     generation's hypervolume is measured.
@@ -55,6 +66,7 @@ class EvolutionSettings:
     lam: int = 100
     generations: int = 100
     tournament_k: int = 4
+    survivor_k: int | None = 2
     crossover_rate: float = 0.8
     mutation_rate: float = 0.8
     formulation: str = "speed"
@@ -65,6 +77,12 @@ class EvolutionSettings:
     tournament: str = "revolve"
     parent_fitness: str = "speed"
     seed_from: str | None = None
+    paired: bool = False
+
+    @property
+    def survivors_k(self) -> int:
+        """The survivor tournaments' size: ``survivor_k``, or ``tournament_k`` if unset."""
+        return self.tournament_k if self.survivor_k is None else self.survivor_k
 
     def __post_init__(self) -> None:
         if self.seed_from is not None and (
@@ -77,6 +95,10 @@ class EvolutionSettings:
         _check_int("lam", self.lam, low=1)
         _check_int("generations", self.generations, low=0)
         _check_int("tournament_k", self.tournament_k, low=1)
+        if self.survivor_k is not None:
+            _check_int("survivor_k", self.survivor_k, low=1)
+        if not isinstance(self.paired, bool):
+            raise ConfigError("paired", f"must be true or false (got {self.paired!r})")
         if self.tournament_k > self.mu and self.tournament == "distinct":
             # Parents are drawn from the mu survivors, k distinct at a time.
             raise ConfigError(

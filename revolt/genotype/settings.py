@@ -11,6 +11,7 @@ GROUP_LENGTH = 4
 #: Most symbols a developed sentence may reach in the worst case (about 15 s to develop).
 MAX_SENTENCE = 2**24
 MUTATION_RULES = ("revolve", "replace")
+MUTATION_MIXES = ("original", "uniform")
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,9 @@ class GenotypeSettings:
     delete, swap and add act: ``revolve`` as in the original (swap exchanges two symbols
     of a rule, delete removes a drawn symbol, add never appends after the last symbol) or
     ``replace`` (revolt 0.1: swap replaces a symbol with a fresh random one).
+    ``mutation_mix`` is how add draws its symbol: ``original`` (the original's five
+    categories of equal weight, the controller commands revolt lacks adding nothing) or
+    ``uniform`` (revolt 0.2: revolt's four categories of equal weight).
     """
 
     iterations: int = 3
@@ -36,6 +40,7 @@ class GenotypeSettings:
     max_groups: int = 3
     sensors: bool = True
     mutation: str = "revolve"
+    mutation_mix: str = "original"
 
     def __post_init__(self) -> None:
         if not isinstance(self.sensors, bool):
@@ -43,6 +48,9 @@ class GenotypeSettings:
         if self.mutation not in MUTATION_RULES:
             allowed = ", ".join(repr(m) for m in MUTATION_RULES)
             raise ConfigError("mutation", f"one of {allowed} (got {self.mutation!r})")
+        if self.mutation_mix not in MUTATION_MIXES:
+            allowed = ", ".join(repr(m) for m in MUTATION_MIXES)
+            raise ConfigError("mutation_mix", f"one of {allowed} (got {self.mutation_mix!r})")
         _check_int("iterations", self.iterations, 1, 6)
         _check_int("min_groups", self.min_groups, 1, 100)
         _check_int("max_groups", self.max_groups, self.min_groups, 100)

@@ -18,6 +18,13 @@ from revolt.genotype.settings import GenotypeSettings
 #: Categories of one initialisation group, in order.
 GROUP = ("brain", "mount", "module", "move")
 MUTATIONS = ("delete", "swap", "add")
+#: The original's symbol generator (``generate_symbol``) draws one of five categories
+#: uniformly: modules, mounting, moving, controller-moving, controller-changing. revolt has
+#: no controller-moving command (``None``: the draw adds nothing).
+ORIGINAL_CATEGORIES = ("module", "mount", "move", None, "changing")
+#: The original's six controller-changing commands in its order; only the three
+#: oscillator perturbations exist in revolt, the edge and loop commands add nothing.
+ORIGINAL_CHANGING = (None, None, None, "brainampperturb", "brainperperturb", "brainoffperturb")
 
 
 def random_genotype(rng: np.random.Generator, settings: GenotypeSettings) -> Genotype:
@@ -73,7 +80,10 @@ def _replacing_add(
 ) -> None:
     """revolt 0.1: insert anywhere after the fixed part, the end included."""
     if len(rule) < settings.max_rule_length:
-        rule.insert(int(rng.integers(first, len(rule) + 1)), _random_any(rng, sensors))
+        position = int(rng.integers(first, len(rule) + 1))
+        symbol = _random_any(rng, settings, sensors)
+        if symbol is not None:
+            rule.insert(position, symbol)
 
 
 def _replacing_delete(
@@ -89,7 +99,11 @@ def _replacing_swap(
 ) -> None:
     """revolt 0.1: replace the symbol at a drawn position with a fresh random one."""
     if len(rule) > first:
-        rule[int(rng.integers(first, len(rule)))] = _random_any(rng, sensors)
+        # In revolt 0.1's `rule[drawn position] = drawn symbol` the symbol was drawn first.
+        symbol = _random_any(rng, settings, sensors)
+        position = int(rng.integers(first, len(rule)))
+        if symbol is not None:
+            rule[position] = symbol
 
 
 def _original_add(
@@ -103,7 +117,9 @@ def _original_add(
     if len(rule) >= settings.max_rule_length:
         return
     position = int(rng.integers(first, len(rule))) if len(rule) > first else len(rule)
-    rule.insert(position, _random_any(rng, sensors))
+    symbol = _random_any(rng, settings, sensors)
+    if symbol is not None:
+        rule.insert(position, symbol)
 
 
 def _original_delete(
@@ -147,10 +163,24 @@ _REPLACING: dict[str, _Act] = {
 }
 
 
-def _random_any(rng: np.random.Generator, sensors: bool) -> Symbol:
-    """A symbol from a uniformly chosen category."""
-    categories = tuple(CATEGORIES)
-    return random_symbol(categories[int(rng.integers(len(categories)))], rng, sensors)
+def _random_any(
+    rng: np.random.Generator, settings: GenotypeSettings, sensors: bool
+) -> Symbol | None:
+    """A symbol for add (or revolt 0.1's swap) by ``settings.mutation_mix``; None adds nothing.
+
+    ``original``: the original's five categories, each 1/5; a controller command that
+    revolt cannot express (3/10 of all draws) is drawn with its own probability and
+    changes nothing, so modules come 1/5 of the time and oscillator perturbations 1/10, as
+    in the original. ``uniform`` (revolt 0.2): one of revolt's four categories, each 1/4.
+    """
+    if settings.mutation_mix == "uniform":
+        categories = tuple(CATEGORIES)
+        return random_symbol(categories[int(rng.integers(len(categories)))], rng, sensors)
+    category = ORIGINAL_CATEGORIES[int(rng.integers(len(ORIGINAL_CATEGORIES)))]
+    if category != "changing":
+        return None if category is None else random_symbol(category, rng, sensors)
+    command = ORIGINAL_CHANGING[int(rng.integers(len(ORIGINAL_CHANGING)))]
+    return None if command is None else Symbol(command, (float(rng.normal()),))
 
 
 @dataclass(frozen=True)
