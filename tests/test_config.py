@@ -28,12 +28,15 @@ def test_paper_profile_is_the_papers_protocol() -> None:
     for config in (baseline, battery):
         evolution = config.evolution
         assert isinstance(evolution, EvolutionSettings)
-        assert (evolution.mu, evolution.lam, evolution.generations) == (100, 100, 100)
+        # 100 generations in all: the initial population and 99 bred (the original's 0-99).
+        assert (evolution.mu, evolution.lam, evolution.generations) == (100, 100, 99)
         assert (evolution.tournament_k, evolution.crossover_rate, evolution.mutation_rate) == (
             4,
             0.8,
             0.8,
         )
+        assert (evolution.survivor_k, evolution.paired) == (2, False)
+        assert config.genotype.mutation_mix == "original"
         assert config.repetitions == 10
         assert config.body == BodySettings(max_joints=10, max_bricks=20)
         assert isinstance(config.genotype, GenotypeSettings) and config.genotype.iterations == 3
