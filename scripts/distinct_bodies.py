@@ -22,9 +22,10 @@ def main() -> None:
     with open_store(args.db, create=False) as store:
         members = store.population_frame()
         configs = store.experiment_configs()
-        last = members[members["generation"] == members.groupby(
-            ["experiment", "repetition"]
-        )["generation"].transform("max")]
+        last = members[
+            members["generation"]
+            == members.groupby(["experiment", "repetition"])["generation"].transform("max")
+        ]
         for experiment, runs in last.groupby("experiment"):
             counts = []
             for repetition, rows in runs.groupby("repetition"):
