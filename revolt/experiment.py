@@ -132,6 +132,16 @@ def experiment_seeds(config: ExperimentConfig) -> list[int]:
     return repetition_seeds(config.seed, config.repetitions, stream)
 
 
+def refuse_stored(store: Store, configs: Sequence[ExperimentConfig]) -> None:
+    """Raise :class:`ExperimentExists` for the first of ``configs`` the store holds."""
+    for config in configs:
+        if store.find_experiment(config.name) is not None:
+            raise ExperimentExists(
+                f"experiment {config.name!r} already exists in {store.label}; resume it, or "
+                "use another database"
+            )
+
+
 def check_configs(configs: Sequence[ExperimentConfig]) -> None:
     """What the store needs of a config beyond the config's own checks (before opening it).
 
@@ -193,10 +203,7 @@ def _prepare_experiment(store: Store, config: ExperimentConfig, resume: bool) ->
     if stored is None:
         return store.create_experiment(config, __version__, platform_info())
     if not resume:
-        raise ExperimentExists(
-            f"experiment {config.name!r} already exists in {store.label}; resume it, or "
-            "use another database"
-        )
+        refuse_stored(store, [config])
     differences = _differences(stored.config.science_dict(), wanted)
     if differences:
         raise ConfigError(

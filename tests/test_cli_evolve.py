@@ -287,3 +287,28 @@ def test_live_table_keeps_what_child_processes_write_above_it(
     # The last drawing of the table holds the run's line.
     assert "revolt evolve" in shown and "1/2" in shown and "3.25" in shown
     assert "1m05s" in shown
+
+
+def _last_drawing(console: Console) -> list[str]:
+    with ProgressDisplay(console, live=True, wide=False) as display:
+        display(progress(experiment="battery-long-name", batch_done=3, batch_size=100))
+        display(progress(experiment="baseline", repetition=1, status="waiting"))
+    return console.file.getvalue().splitlines()  # type: ignore[attr-defined]
+
+
+def test_the_live_table_fits_an_80_column_terminal() -> None:
+    console = Console(file=io.StringIO(), width=80, force_terminal=True, color_system=None)
+    lines = _last_drawing(console)
+    drawn = [line for line in lines if line.startswith(("┃", "│"))]
+    # (Lines with the cursor's control codes are redraws; their text is checked below.)
+    assert drawn and all(len(line) <= 80 for line in lines if "\x1b" not in line)
+    # Whole cells, never cut: the name, the generation, the eta.
+    assert any("battery-long-name" in line and "1/2" in line for line in drawn)
+    assert "1m05s" in "".join(drawn)
+    assert "more column(s) with --wide" in "".join(lines)
+    wide = Console(file=io.StringIO(), width=80, force_terminal=True, color_system=None)
+    with ProgressDisplay(wide, live=True, wide=True) as display:
+        display(progress())
+    # Every column, folded where the width runs out, never cut short.
+    shown = wide.file.getvalue()  # type: ignore[attr-defined]
+    assert "3.25" in shown and "4.0" in shown and "1m05s" in shown and "…" not in shown

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import json
 from collections.abc import Callable
 from pathlib import Path
 
@@ -100,3 +101,57 @@ def test_names_with_brackets_are_shown_as_written(
     assert [row[0].strip() for row in rows] == ["odd[/b]", "speed[fast]"]
     plain = CliRunner().invoke(cli, ["runs", "--db", str(db_path)]).output
     assert [line.split("\t")[0] for line in plain.splitlines()[1:]] == ["odd[/b]", "speed[fast]"]
+
+
+def _render(filled_db: Path, width: int, wide: bool = False) -> list[str]:
+    with open_store(filled_db, create=False) as store:
+        overview = store.runs_overview()
+    out = io.StringIO()
+    console = Console(file=out, width=width, force_terminal=True, color_system=None)
+    render_table(overview, console, wide)
+    return out.getvalue().splitlines()
+
+
+def test_at_80_columns_the_table_keeps_whole_cells_and_says_what_it_left_out(
+    filled_db: Path,
+) -> None:
+    lines = _render(filled_db, 80)
+    assert all(len(line) <= 80 for line in lines)
+    header = [cell.strip() for cell in lines[2].strip("┃").split("┃")]
+    rows = [[cell.strip() for cell in line.strip("│").split("│")] for line in lines[4:-2]]
+    plain = CliRunner().invoke(cli, ["runs", "--db", str(filled_db)]).output
+    full_header, *full_rows = [line.split("\t") for line in plain.strip().splitlines()]
+    assert {"experiment", "rep", "status"} <= set(header) and len(header) < len(full_header)
+    # Every shown cell is the whole cell of the plain output, under the same column.
+    names = {
+        "form.": "formulation",
+        "gen": "generation",
+        "speed": "best speed",
+        "hv": "hypervolume",
+    }
+    columns = [full_header.index(names.get(h, h)) for h in header]
+    assert rows == [[full[i] for i in columns] for full in full_rows]
+    hidden = len(full_header) - len(header)
+    assert lines[-1].strip() == f"{hidden} more column(s) with --wide"
+
+
+def test_wide_shows_every_column_whatever_the_width(filled_db: Path) -> None:
+    lines = _render(filled_db, 80, wide=True)
+    header = [cell.strip() for cell in lines[2].strip("┃").split("┃")]
+    plain = CliRunner().invoke(cli, ["runs", "--db", str(filled_db)]).output
+    assert header == plain.splitlines()[0].split("\t")
+    assert max(len(line) for line in lines) > 80
+
+
+def test_json_lists_every_run_with_typed_values(filled_db: Path) -> None:
+    result = CliRunner().invoke(cli, ["runs", "--db", str(filled_db), "--json"])
+    assert result.exit_code == 0, result.output
+    records = json.loads(result.output)
+    plain = CliRunner().invoke(cli, ["runs", "--db", str(filled_db)]).output
+    rows = [line.split("\t") for line in plain.strip().splitlines()[1:]]
+    assert [(r["experiment"], str(r["repetition"]), r["status"]) for r in records] == [
+        (row[0], row[2], row[4]) for row in rows
+    ]
+    assert [f"{r['hypervolume']:.3f}" for r in records] == [row[7] for row in rows]
+    for record, row in zip(records, rows, strict=True):
+        assert (record["started"] or "-").replace("T", " ")[:19] == row[9]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -13,10 +13,11 @@ from rich.console import Console
 
 from revolt.cli.options import config_options, db_option, open_db, workers_option
 from revolt.cli.progress import ProgressDisplay
-from revolt.config import load_config
-from revolt.errors import Terminated, UsageError
-from revolt.experiment import ExperimentExists, check_configs, run_experiments
-from revolt.store import DEFAULT_STALE_AFTER
+from revolt.config import ExperimentConfig, load_config
+from revolt.errors import RevoltError, Terminated, UsageError
+from revolt.experiment import ExperimentExists, check_configs, refuse_stored, run_experiments
+from revolt.plan import Plan, make_plan, stored_rates
+from revolt.store import DEFAULT_STALE_AFTER, Store, sqlite_file
 
 
 @click.command()
@@ -53,6 +54,14 @@ from revolt.store import DEFAULT_STALE_AFTER
     show_default=True,
     help="Seconds without a heartbeat after which another driver may take a run over.",
 )
+@click.option(
+    "--yes",
+    "-y",
+    "assume_yes",
+    is_flag=True,
+    help="Start without asking, even a run estimated at more than an hour.",
+)
+@click.option("--wide", is_flag=True, help="Every column of the live table, whatever the width.")
 def evolve(
     config_path: Path,
     profile: str,
@@ -67,6 +76,8 @@ def evolve(
     quiet: bool,
     no_cache: bool,
     stale_after: float,
+    assume_yes: bool,
+    wide: bool,
 ) -> None:
     """Evolve robots for every selected experiment and repetition.
 
@@ -76,6 +87,12 @@ def evolve(
     One driver works on a run at a time: a second one is refused, naming the first. A run
     whose driver was killed can be resumed at once on the same machine, and from anywhere
     once its last heartbeat is older than --stale-after seconds.
+
+    Before anything starts, the plan is printed: experiments, repetitions, generations,
+    evaluations still to do, engine, and the estimated CPU and wall time on the chosen
+    workers (from the database's stored CPU time when resuming, else from the bench's cost
+    of evolved robots). In a terminal, a run estimated at more than an hour asks first
+    (--yes skips the question); without a terminal (cron, CI) it starts.
 
     Example: revolt evolve --config experiments.toml --profile quick --workers 2
     """
@@ -92,11 +109,17 @@ def evolve(
     check_configs(configs)
 
     console = Console(highlight=False)
+    fresh = _fresh(db)
+    if fresh:
+        # Nothing stored yet: ask before the database file is created.
+        _confirm(make_plan(configs, {}, {}), profile, assume_yes)
     with open_db(db, db_timeout, create=True) as store:
+        if not fresh:
+            _confirm(_stored_plan(store, configs, resume), profile, assume_yes)
         try:
             # The display starts first so that the workers the executors start write
             # through it, and stops last, once they have exited.
-            with ProgressDisplay(console, live=not quiet) as display, _resume_hint():
+            with ProgressDisplay(console, live=not quiet, wide=wide) as display, _resume_hint():
                 run_experiments(
                     configs, store, resume=resume, on_progress=display, stale_after=stale_after
                 )
@@ -119,3 +142,43 @@ def _resume_hint() -> Iterator[None]:
         yield
     except ExperimentExists as exc:
         raise UsageError(f"{exc}: add --resume to continue it, or give another --db") from None
+
+
+def _fresh(db: str) -> bool:
+    """Whether ``db`` is a SQLite file that holds nothing yet (missing or empty)."""
+    path = sqlite_file(db)
+    return path is not None and (not path.exists() or path.stat().st_size == 0)
+
+
+def _stored_plan(store: Store, configs: Sequence[ExperimentConfig], resume: bool) -> Plan:
+    """The plan given what the store holds: only missing generations, priced from the
+    stored CPU time of each experiment's evaluations when it has some."""
+    if not resume:
+        with _resume_hint():
+            refuse_stored(store, configs)
+        return make_plan(configs, {}, {})
+    names = {config.name for config in configs}
+    done = {
+        (entry.experiment, entry.repetition): entry.generation
+        for entry in store.runs_overview()
+        if entry.experiment in names and entry.repetition is not None
+    }
+    costs = store.cost_frame()
+    return make_plan(configs, done, stored_rates(costs[costs["experiment"].isin(names)]))
+
+
+def _confirm(plan: Plan, profile: str, assume_yes: bool) -> None:
+    """Print the plan; in a terminal, ask before a long run unless ``assume_yes``."""
+    click.echo("Plan:")
+    for line in plan.lines():
+        click.echo(f"  {line}")
+    if not plan.needs_confirmation or assume_yes or not sys.stdin.isatty():
+        return
+    if profile == "paper":
+        click.echo("  (the paper's whole protocol; --profile quick runs in a few minutes)")
+    if not click.confirm("Start it?", default=False):
+        raise _NotStarted("not started: answer y, or add --yes to start without asking")
+
+
+class _NotStarted(RevoltError):
+    """The user declined the plan (exit 1: nothing ran, nothing was stored)."""

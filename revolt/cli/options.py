@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -80,3 +81,26 @@ def workers_option(func: F) -> F:
     return click.option(
         "--workers", type=int, default=None, help="Worker processes (default: config)."
     )(func)
+
+
+def json_option(func: F) -> F:
+    """``--json``: the command's data as one JSON document on stdout, instead of a table.
+
+    Every command that prints data takes it (``analyze --format json`` is the same for
+    tables); messages and errors still go to stderr, so stdout stays parseable.
+    """
+    return click.option(
+        "--json", "as_json", is_flag=True, help="Print the data as JSON instead of a table."
+    )(func)
+
+
+def wide_option(func: F) -> F:
+    """``--wide``: every column of a table, whatever the terminal's width."""
+    return click.option(
+        "--wide", is_flag=True, help="Show every column, even past the terminal's width."
+    )(func)
+
+
+def print_json(data: Any) -> None:
+    """Print ``data`` as one JSON document (keys sorted, so outputs diff cleanly)."""
+    click.echo(json.dumps(data, sort_keys=True))

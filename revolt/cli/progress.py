@@ -26,7 +26,23 @@ from rich.live import Live
 from rich.table import Table
 from rich.text import Text
 
+from revolt.cli.tables import Column, fitted_table
 from revolt.experiment import Progress
+
+# The live table's columns; rank 0 always shows, higher ranks are left out first when the
+# terminal is narrow.
+_COLUMNS = (
+    Column("experiment"),
+    Column("rep", justify="right"),
+    Column("status"),
+    Column("generation", "gen", justify="right"),
+    Column("batch", rank=1),
+    Column("evals/s", rank=3, justify="right"),
+    Column("reused", rank=4, justify="right"),
+    Column("best speed", "speed", rank=2, justify="right"),
+    Column("hypervolume", "hv", rank=3, justify="right"),
+    Column("eta", justify="right"),
+)
 
 
 def _number(value: float | None, digits: int = 2) -> str:
@@ -85,9 +101,10 @@ def plain_line(p: Progress) -> str | None:
 class ProgressDisplay:
     """Receives :class:`Progress` reports and shows them; a context manager."""
 
-    def __init__(self, console: Console, live: bool) -> None:
+    def __init__(self, console: Console, live: bool, wide: bool = False) -> None:
         self.console = console
         self.live = live and console.is_terminal
+        self.wide = wide
         self.rows: dict[tuple[str, int], Progress] = {}
         self._live: Live | None = None
         self._relay: _OutputRelay | None = None
@@ -128,26 +145,26 @@ class ProgressDisplay:
             self.console.print(line, markup=False, highlight=False, soft_wrap=True)
 
     def _table(self) -> Table:
-        table = Table(title="revolt evolve", expand=False)
-        for name in ("experiment", "rep", "status", "generation", "batch"):
-            table.add_column(name, justify="left" if name in ("experiment", "batch") else "right")
-        for name in ("evals/s", "reused", "best speed", "hypervolume", "eta"):
-            table.add_column(name, justify="right")
+        rows: list[list[str | Text]] = []
         for p in self.rows.values():
             waiting = p.status == "waiting"
-            table.add_row(
-                Text(p.experiment),
-                str(p.repetition),
-                p.status,
-                "-" if waiting else f"{p.generation}/{p.generations}",
-                _batch(p),
-                _number(p.evals_per_s, 1),
-                _reused(p),
-                _number(p.best_speed),
-                _number(p.hypervolume),
-                "-" if waiting else _duration(p.eta_s),
+            rows.append(
+                [
+                    Text(p.experiment),
+                    str(p.repetition),
+                    p.status,
+                    "-" if waiting else f"{p.generation}/{p.generations}",
+                    _batch(p),
+                    _number(p.evals_per_s, 1),
+                    _reused(p),
+                    _number(p.best_speed),
+                    _number(p.hypervolume),
+                    "-" if waiting else _duration(p.eta_s),
+                ]
             )
-        return table
+        # Measured at every redraw, so a resized terminal gets a table of its new width.
+        width = None if self.wide else self.console.width
+        return fitted_table("revolt evolve", _COLUMNS, rows, width)
 
 
 class _OutputRelay:
