@@ -125,7 +125,7 @@ def run_summaries(
     configs = _configs(config_path, profile, workers)
     with (
         tempfile.TemporaryDirectory(prefix="revolt-regress-") as folder,
-        open_store(Path(folder) / "regress.db") as store,
+        open_store(Path(folder) / "regress.db", create=True) as store,
     ):
         run_experiments(configs, store)
         summaries = summarise(store.population_frame(), store.generation_frame())

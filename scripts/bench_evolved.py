@@ -300,7 +300,7 @@ def short_run_reuse(folder: Path, workers: int = 2, profile: str = "repro") -> f
     }
     configs = load_config(REPO / "experiments.toml", profile, overrides=overrides)
     db = folder / "reuse.db"
-    with open_store(db) as store:
+    with open_store(db, create=True) as store:
         run_experiments(configs, store)
     return reuse_share(db)
 

@@ -116,7 +116,7 @@ def db_path(tmp_path: Path) -> Path:
 @pytest.fixture
 def filled_db(db_path: Path) -> Path:
     """Two experiments (baseline, battery) of two repetitions, three generations of four."""
-    with open_store(db_path) as store:
+    with open_store(db_path, create=True) as store:
         for name in ("baseline", "battery"):
             experiment = store.create_experiment(_tiny_config(name), "0.1.0")
             for repetition in range(2):

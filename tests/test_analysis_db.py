@@ -64,7 +64,7 @@ def fill_database(
     rng = np.random.default_rng(seed)
     settings = GenotypeSettings()
     genotypes: dict[str, str] = {}
-    with open_store(path) as store:
+    with open_store(path, create=True) as store:
         for name, formulation in experiments.items():
             exp_id = store.create_experiment(_config(name, formulation), "test")
             rows = population[population["experiment"] == name]
@@ -190,7 +190,7 @@ def test_an_experiment_without_generations_is_named(tmp_path: Path) -> None:
     battery = rows[rows["experiment"] == "battery"]
     path = tmp_path / "results.db"
     fill_database(path, battery, synthetic_generations(battery), {"battery": "nsga2"})
-    with open_store(path) as store:
+    with open_store(path, create=True) as store:
         store.create_experiment(_config("baseline", "speed"), "test")
     with open_store(path, create=False) as store:
         with pytest.raises(UsageError, match="experiment baseline has no stored generation"):

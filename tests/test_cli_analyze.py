@@ -236,3 +236,25 @@ def test_report_from_a_real_tiny_evolution(tiny_evolved_db: Path, tmp_path: Path
     pareto = pd.read_csv(tmp_path / "report" / "pareto.csv")
     assert set(pareto["generation"]) == {2}  # tiny: generations 0..2
     assert pareto.groupby("experiment")["non_dominated"].any().all()
+
+
+def test_json_is_the_one_machine_readable_flag(database: Path, tmp_path: Path) -> None:
+    base = ["analyze", "--db", str(database)]
+    as_json = CliRunner().invoke(cli, [*base, "--table", "summary", "--json"])
+    as_format = CliRunner().invoke(cli, [*base, "--table", "summary", "--format", "json"])
+    assert as_json.exit_code == 0, as_json.output
+    assert as_json.output == as_format.output and json.loads(as_json.output)
+    clash = CliRunner().invoke(cli, [*base, "--table", "summary", "--json", "--format", "csv"])
+    assert clash.exit_code == 2 and "drop --format csv" in clash.output
+    out = tmp_path / "speed.png"
+    drawn = CliRunner().invoke(cli, [*base, "--figure", "speed", "--out", str(out), "--json"])
+    assert drawn.exit_code == 0, drawn.output
+    document = json.loads(drawn.output)
+    assert document["files"] == [str(out), str(out.with_suffix(".csv"))]
+    assert all(Path(path).stat().st_size > 0 for path in document["files"])
+
+
+@pytest.mark.parametrize("command", ["runs", "sample", "replay", "calibrate", "analyze", "regress"])
+def test_every_command_that_prints_data_takes_json(command: str) -> None:
+    result = CliRunner().invoke(cli, [command, "--help"])
+    assert result.exit_code == 0 and "--json" in result.output

@@ -96,7 +96,7 @@ def test_another_seed_gives_other_robots(tiny_evolved_db: Path, tmp_path: Path) 
 def test_existing_experiment_needs_resume(
     db_path: Path, tiny_config: Callable[..., ExperimentConfig]
 ) -> None:
-    with open_store(db_path) as store:
+    with open_store(db_path, create=True) as store:
         experiment = store.create_experiment(tiny_config("baseline"))
     code, output = evolve(db_path, "--experiment", "baseline")
     assert code == 2
@@ -121,7 +121,7 @@ def test_a_finished_run_resumes_to_nothing_new(tiny_evolved_copy: Path) -> None:
 def test_resume_with_another_config_is_refused(
     db_path: Path, tiny_config: Callable[..., ExperimentConfig]
 ) -> None:
-    with open_store(db_path) as store:
+    with open_store(db_path, create=True) as store:
         experiment = store.create_experiment(tiny_config("battery"))
     code, output = evolve(db_path, "--experiment", "battery", "--resume", "--seed", "99")
     assert code == 2

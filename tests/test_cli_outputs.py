@@ -240,7 +240,7 @@ def test_a_robot_id_that_starts_with_a_dash_is_explained(
     tmp_path: Path, fill_run: Callable[..., list[list[str]]], tiny_config: Callable[[str], Any]
 ) -> None:
     db = tmp_path / "dash.db"
-    with open_store(db) as store:
+    with open_store(db, create=True) as store:
         experiment = store.create_experiment(tiny_config("baseline", stored_as="-x"), "0.1.0")
         fill_run(store, store.create_run(experiment, 0, seed=1), "-x", 0, 1, 2, seed=3)
     result = run("replay", "-x-r0-g0-i0", "--db", db)

@@ -17,7 +17,7 @@ from revolt.store import open_store
 
 
 def test_runs_lists_every_run_with_status_and_progress(filled_db: Path) -> None:
-    with open_store(filled_db) as store:
+    with open_store(filled_db, create=True) as store:
         experiment = store.find_experiment("battery")
         assert experiment is not None
         store.set_run_status(store.runs(experiment.id)[1].id, "interrupted")
@@ -66,7 +66,7 @@ def test_rich_table_in_a_terminal(filled_db: Path) -> None:
 
 
 def test_an_empty_database_says_so(db_path: Path) -> None:
-    open_store(db_path).close()
+    open_store(db_path, create=True).close()
     result = CliRunner().invoke(cli, ["runs", "--db", str(db_path)])
     assert result.exit_code == 0
     assert result.output.strip() == f"no experiments in {db_path}"
@@ -91,7 +91,7 @@ def test_a_foreign_file_exits_2_without_traceback(tmp_path: Path) -> None:
 def test_names_with_brackets_are_shown_as_written(
     db_path: Path, tiny_config: Callable[..., ExperimentConfig]
 ) -> None:
-    with open_store(db_path) as store:
+    with open_store(db_path, create=True) as store:
         store.create_experiment(tiny_config("baseline", stored_as="speed[fast]"), "0.1.0")
         store.create_experiment(tiny_config("baseline", stored_as="odd[/b]"), "0.1.0")
         overview = store.runs_overview()

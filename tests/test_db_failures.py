@@ -168,7 +168,7 @@ def test_a_0_1_0_database_gains_the_new_tables_only_when_written(tmp_path: Path)
     with open_store(legacy, create=False) as store:
         assert len(store.export_frame()) == 36
     assert schema() == old
-    open_store(legacy).close()
+    open_store(legacy, create=True).close()
     new = schema()
     assert set(new) == {*old, "lease", "platform"}
     # Nothing that was there changed, so the revolt that wrote the file reads it still.

@@ -55,7 +55,7 @@ def sql(url: str, statement: str, **values: Any) -> list[Any]:
 
 @pytest.fixture
 def run_in(url: str, tiny_config: Callable[[str], dict[str, Any]]) -> Iterator[tuple[Store, int]]:
-    with open_store(url) as store:
+    with open_store(url, create=True) as store:
         experiment = store.create_experiment(tiny_config("battery"), "0.1.0")
         yield store, store.create_run(experiment, 0, seed=5)
 

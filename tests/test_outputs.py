@@ -17,7 +17,7 @@ from revolt.store import open_store
 @pytest.fixture
 def database(tmp_path: Path) -> Path:
     path = tmp_path / "results.db"
-    open_store(path).close()
+    open_store(path, create=True).close()
     return path
 
 
@@ -58,7 +58,7 @@ def test_only_a_file_of_the_same_kind_is_replaced_without_force(
     database: Path, tmp_path: Path
 ) -> None:
     other = tmp_path / "other.db"
-    open_store(other).close()
+    open_store(other, create=True).close()
     png = tmp_path / "figure.csv"
     png.write_bytes(b"\x89PNG\r\n\x1a\n" + b"\x00" * 32)
     notes = tmp_path / "notes.csv"

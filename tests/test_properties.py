@@ -96,7 +96,10 @@ def store_round_trip(generated: list[Measures]) -> list[tuple[Measures, Measures
         RobotRow(robot_id("battery", 0, 0, i), to_json(_GENOTYPE), (), 0, m, dict(_DESCRIPTORS))
         for i, m in enumerate(generated)
     ]
-    with tempfile.TemporaryDirectory() as folder, open_store(Path(folder) / "r.db") as store:
+    with (
+        tempfile.TemporaryDirectory() as folder,
+        open_store(Path(folder) / "r.db", create=True) as store,
+    ):
         run = store.create_run(store.create_experiment(_TINY), 0, seed=1)
         store.save_generation(run, 0, rows, [row.id for row in rows], None, {}, 0.1, len(rows))
         last = store.last_generation(run)

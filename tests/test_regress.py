@@ -43,7 +43,7 @@ def evolved(tmp_path_factory: pytest.TempPathFactory) -> Path:
     db = tmp_path_factory.mktemp("regress") / "regress.db"
     # In this process: where evaluations run never changes results.
     configs = load_config(CONFIG, overrides={"executor.workers": 0})
-    with open_store(db) as store:
+    with open_store(db, create=True) as store:
         run_experiments(configs, store)
     return db
 
@@ -83,6 +83,14 @@ def test_perturbed_golden_file_is_drift(tmp_path: Path) -> None:
     assert float(cells[4]) == row["speed_median"]
     assert float(cells[6]) == pytest.approx(1e-12, rel=1e-3)
     assert len(lines) == 3
+    code, output = regress("--golden", str(perturbed), "--workers", "0", "--json")
+    assert code == 1, output
+    document = json.loads(output)
+    assert (document["compared"], document["exact"], document["drifted"]) == (72, True, True)
+    [drift] = document["drifts"]
+    assert drift["measure"] == "speed_median" and drift["golden"] == row["speed_median"]
+    assert (drift["repetition"], drift["generation"]) == (0, row["generation"])
+    assert drift["relative"] == pytest.approx(1e-12, rel=1e-3)
 
 
 @pytest.mark.slow

@@ -48,7 +48,7 @@ def depleting_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("replay") / "depleting.db"
     overrides = {"simulation.capacity": 0.01, "evolution.generations": 0, "executor.workers": 0}
     configs = load_config(EXPERIMENTS_TOML, "tiny", ["battery"], overrides)
-    with open_store(path) as store:
+    with open_store(path, create=True) as store:
         run_experiments(configs, store)
     return path
 
@@ -291,7 +291,7 @@ def test_best_robot_breaks_ties_and_skips_invalid_robots(
         )
         for row, (s, c, v) in zip(rows, chosen, strict=True)
     ]
-    with open_store(tmp_path / "solo.db") as store:
+    with open_store(tmp_path / "solo.db", create=True) as store:
         _store_generation(store, tiny_config("battery", stored_as="solo"), rows)
         assert store.best_robot(by="speed") == rows[1].id
         assert store.best_robot(by="charge") == rows[3].id

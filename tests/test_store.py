@@ -39,7 +39,7 @@ def _same_measures(first: Measures, second: Measures) -> bool:
 
 @pytest.fixture
 def store(db_path: Path) -> Store:
-    opened = open_store(db_path)
+    opened = open_store(db_path, create=True)
     yield opened  # type: ignore[misc]
     opened.close()
 
@@ -162,7 +162,7 @@ def test_population_membership_per_generation(
         assert run is not None and run.generations_done == 3
         last = store.last_generation(run.id)
     # The same fill, replayed into a scratch store, gives the expected membership.
-    with open_store(filled_db.parent / "again.db") as scratch:
+    with open_store(filled_db.parent / "again.db", create=True) as scratch:
         eid = scratch.create_experiment(tiny_config("battery"), "0.1.0")
         expected = fill_run(scratch, scratch.create_run(eid, 1, 101), "battery", 1, 3, 4, 1)
     rep1 = frame[frame["repetition"] == 1]
@@ -280,7 +280,7 @@ def test_export_frame_is_one_tidy_row_per_robot(filled_db: Path) -> None:
 
 
 def test_runs_overview_reports_progress(filled_db: Path, tiny_config: Callable[..., Any]) -> None:
-    with open_store(filled_db) as store:
+    with open_store(filled_db, create=True) as store:
         store.create_experiment(tiny_config("battery", stored_as="weighted"), "0.1.0")
         overview = store.runs_overview()
     assert [(o.experiment, o.repetition) for o in overview] == [

@@ -23,13 +23,13 @@ def test_concurrent_writers_all_commit(
     tiny_config: Callable[..., Any],
 ) -> None:
     if not fresh:
-        open_store(db_path).close()
+        open_store(db_path, create=True).close()
     context = multiprocessing.get_context("fork")
     start = context.Barrier(WRITERS)
 
     def write(name: str) -> None:
         start.wait()
-        with open_store(db_path) as store:
+        with open_store(db_path, create=True) as store:
             experiment = store.create_experiment(tiny_config("baseline", stored_as=name), "0.1.0")
             run = store.create_run(experiment, 0, seed=1)
             fill_run(store, run, name, 0, GENERATIONS, 4, seed=len(name))

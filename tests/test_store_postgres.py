@@ -33,7 +33,7 @@ def _clear() -> None:
 @pytest.fixture
 def pg_store() -> Iterator[Store]:
     _clear()
-    with open_store(URL) as store:
+    with open_store(URL, create=True) as store:
         yield store
     _clear()
 
@@ -72,7 +72,7 @@ def test_foreign_tables_on_postgres_are_refused() -> None:
     engine.dispose()
     try:
         with pytest.raises(StoreError, match="not a revolt database"):
-            open_store(URL)
+            open_store(URL, create=True)
     finally:
         _clear()
     with pytest.raises(UsageError, match="no revolt database at"):

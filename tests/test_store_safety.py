@@ -48,7 +48,7 @@ def test_a_meta_table_without_revolts_marker_is_not_enough(tmp_path: Path) -> No
     connection.close()
     before = path.read_bytes()
     with pytest.raises(StoreError, match="is not a revolt database"):
-        open_store(path)
+        open_store(path, create=True)
     assert path.read_bytes() == before
 
 
@@ -61,7 +61,7 @@ def test_garbage_and_corrupt_files_are_refused_untouched(tmp_path: Path, content
     path = tmp_path / "results.db"
     path.write_bytes(content)
     with pytest.raises(StoreError) as caught:
-        open_store(path)
+        open_store(path, create=True)
     message = str(caught.value)
     assert str(path) in message and "\n" not in message
     assert path.read_bytes() == content
@@ -69,7 +69,7 @@ def test_garbage_and_corrupt_files_are_refused_untouched(tmp_path: Path, content
 
 
 def test_a_newer_schema_is_refused(db_path: Path) -> None:
-    open_store(db_path).close()
+    open_store(db_path, create=True).close()
     connection = sqlite3.connect(db_path)
     connection.execute(
         "UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION + 1),)
@@ -77,7 +77,7 @@ def test_a_newer_schema_is_refused(db_path: Path) -> None:
     connection.commit()
     connection.close()
     with pytest.raises(StoreError, match=r"schema version '2'.*upgrade revolt"):
-        open_store(db_path)
+        open_store(db_path, create=True)
 
 
 def test_reading_a_missing_database_creates_nothing(tmp_path: Path) -> None:
@@ -94,18 +94,18 @@ def test_reading_an_empty_file_leaves_it_empty(tmp_path: Path) -> None:
         open_store(path, create=False)
     assert path.read_bytes() == b""
     # Writing into it is allowed: an empty file is an empty database.
-    open_store(path).close()
+    open_store(path, create=True).close()
     assert open_store(path, create=False).experiments() == []
 
 
 def test_creating_in_a_missing_directory_is_a_usage_error(tmp_path: Path) -> None:
     with pytest.raises(UsageError, match="no directory"):
-        open_store(tmp_path / "nowhere" / "results.db")
+        open_store(tmp_path / "nowhere" / "results.db", create=True)
 
 
 def test_sqlite_urls_work_like_paths(db_path: Path, tiny_config: Callable[..., Any]) -> None:
     config = tiny_config("baseline")
-    with open_store(f"sqlite:///{db_path}") as store:
+    with open_store(f"sqlite:///{db_path}", create=True) as store:
         store.create_experiment(config, "0.1.0")
     with open_store(db_path, create=False) as store:
         assert store.experiment_configs() == {"baseline": config}

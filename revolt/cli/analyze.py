@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import click
 from rich.console import Console
@@ -33,12 +34,21 @@ from revolt.analysis import (
 )
 from revolt.analysis.tables import DEFAULT_JOINTS
 from revolt.analysis.videos import RecordLookup
-from revolt.cli.options import db_option, force_option, open_db, outputs_for
+from revolt.cli.options import (
+    db_option,
+    force_option,
+    json_option,
+    open_db,
+    outputs_for,
+    print_json,
+)
 from revolt.cli.parsing import flags_for
 from revolt.errors import UsageError
 from revolt.outputs import Outputs
 
 DEFAULT_REPORT_DIR = "figures"
+#: What a command wrote: ``files`` (and more, for --json) and the ``lines`` it prints.
+Written = dict[str, Any]
 _SUFFIX_FORMATS = {".csv": "csv", ".json": "json", ".md": "md", ".txt": "rich"}
 # The kind of file each table format is (what it may replace without --force).
 _TABLE_KINDS = {"csv": "csv", "json": "json", "md": "md", "rich": "txt"}
@@ -93,6 +103,7 @@ _TABLE_KINDS = {"csv": "csv", "json": "json", "md": "md", "rich": "txt"}
     help="--all: simulated seconds per video.",
 )
 @force_option
+@json_option
 def analyze(
     db: str,
     db_timeout: int,
@@ -114,6 +125,7 @@ def analyze(
     no_videos: bool,
     video_seconds: float,
     force: bool,
+    as_json: bool,
 ) -> None:
     """Make the paper's figures and tables from a results database.
 
@@ -124,6 +136,9 @@ def analyze(
     image and video embedded, which opens offline). Nothing is written over the database,
     and an existing file of another kind is replaced only with --force.
 
+    --json prints a table as JSON (the same as --format json), and for figures and --all
+    the files written, as one JSON document.
+
     Example: revolt analyze --db results.db --figure speed --out figures/
 
     Example: revolt analyze --db results.db --all --format html --out report/
@@ -133,6 +148,7 @@ def analyze(
     if joints is not None and min_joints is not None:
         raise UsageError("give --joints N (exactly N) or --min-joints N (N or more), not both")
     joints = DEFAULT_JOINTS if joints is None else joints
+    fmt = _json_format(as_json, fmt, table)
     _check_ranges(threshold, min(joints, min_joints or joints), generation, max_bodies)
     _check_generation(figure, table, generation)
     figure_options = FigureOptions(
@@ -144,14 +160,30 @@ def analyze(
     outputs = outputs_for(db, force)
     with flags_for({"experiment": "--experiment"}), open_db(db, db_timeout) as store:
         data = load_analysis(store, tuple(experiments))
+        written: Written | None
         if figure is not None:
-            _figure(data, figure, out, fmt, figure_options, outputs)
+            written = _figure(data, figure, out, fmt, figure_options, outputs)
         elif table is not None:
-            _table(data, table, out, fmt, table_options, outputs)
+            written = _table(data, table, out, fmt, table_options, outputs)
         else:
             records = None if no_videos else record_lookup(store)
             videos = (records, video_settings)
-            _report(data, out, fmt, (figure_options, table_options), store.label, outputs, videos)
+            options = (figure_options, table_options)
+            written = _report(data, out, fmt, options, store.label, outputs, videos)
+    if as_json and written is not None:
+        print_json({key: value for key, value in written.items() if key != "lines"})
+    elif written is not None:
+        for line in written["lines"]:
+            click.echo(line)
+
+
+def _json_format(as_json: bool, fmt: str | None, table: str | None) -> str | None:
+    """``--json`` is ``--format json`` for a table; elsewhere it changes what is printed."""
+    if not as_json or table is None:
+        return fmt
+    if fmt not in (None, "json"):
+        raise UsageError(f"--json prints the table as JSON; drop --format {fmt}")
+    return "json"
 
 
 def _axes(text: str) -> tuple[str, str]:
@@ -206,7 +238,7 @@ def _figure(
     fmt: str | None,
     options: FigureOptions,
     outputs: Outputs,
-) -> None:
+) -> Written:
     chosen = _figure_format(fmt, out)
     if out is None:
         target = Path(name)
@@ -217,9 +249,8 @@ def _figure(
         target = out / name
     result = make_figure(name, data, options)
     image, table = save_figure(result, target, chosen, outputs)
-    for note in result.notes:
-        click.echo(f"note: {note}")
-    click.echo(f"wrote {image} and {table}")
+    lines = [f"note: {note}" for note in result.notes] + [f"wrote {image} and {table}"]
+    return {"files": [str(image), str(table)], "notes": list(result.notes), "lines": lines}
 
 
 def _table(
@@ -229,7 +260,7 @@ def _table(
     fmt: str | None,
     options: TableOptions,
     outputs: Outputs,
-) -> None:
+) -> Written | None:
     inferred = _SUFFIX_FORMATS.get(out.suffix.lower()) if out is not None else None
     chosen = fmt or inferred or "rich"
     if chosen not in TABLE_FORMATS:
@@ -240,11 +271,12 @@ def _table(
     if out is not None:
         outputs.make_folder(out.parent)
         outputs.write_text(out, render_text(result, chosen), _TABLE_KINDS[chosen])
-        click.echo(f"wrote {out}")
-    elif chosen == "rich":
+        return {"files": [str(out)], "lines": [f"wrote {out}"]}
+    if chosen == "rich":
         to_rich(result, Console())
     else:
         click.echo(render_text(result, chosen), nl=False)
+    return None
 
 
 def _report(
@@ -255,7 +287,7 @@ def _report(
     source: str,
     outputs: Outputs,
     videos: tuple[RecordLookup | None, VideoSettings],
-) -> None:
+) -> Written:
     figure_options, table_options = options
     chosen = fmt or "png"
     if chosen not in REPORT_FORMATS:
@@ -275,11 +307,12 @@ def _report(
         records=records,
         video_settings=video_settings,
     )
-    for what, reason in result.skipped.items():
-        click.echo(f"skipped {what}: {reason}")
+    lines = [f"skipped {what}: {reason}" for what, reason in result.skipped.items()]
     if result.video_time is not None:
-        click.echo(
+        lines.append(
             f"videos: {len(result.videos)} robots rendered in {result.video_time:.1f} s "
             "(--no-videos skips them)"
         )
-    click.echo(f"wrote {len(result.written)} files and {result.path}")
+    lines.append(f"wrote {len(result.written)} files and {result.path}")
+    files = [str(path) for path in result.written]
+    return {"files": files, "report": str(result.path), "skipped": result.skipped, "lines": lines}

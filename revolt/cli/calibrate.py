@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 from revolt.calibration import PAPER_RATIO, calibrate
-from revolt.cli.options import config_options, workers_option
+from revolt.cli.options import config_options, json_option, workers_option
 from revolt.cli.parsing import flags_for
 from revolt.config import load_config
 from revolt.executors import open_executor
@@ -29,7 +29,7 @@ from revolt.sim import ENGINES
     help="Physics engine to calibrate (default: the config's simulation.engine).",
 )
 @workers_option
-@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+@json_option
 def calibrate_command(
     config_path: Path,
     profile: str,

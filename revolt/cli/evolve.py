@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -145,9 +146,14 @@ def _resume_hint() -> Iterator[None]:
 
 
 def _fresh(db: str) -> bool:
-    """Whether ``db`` is a SQLite file that holds nothing yet (missing or empty)."""
+    """Whether ``db`` is a SQLite file that holds nothing yet (missing or empty) and can
+    be made; anything else is opened first, so its errors come before the plan."""
     path = sqlite_file(db)
-    return path is not None and (not path.exists() or path.stat().st_size == 0)
+    if path is None or str(path) in ("", ":memory:"):
+        return False
+    if not (path.parent.is_dir() and os.access(path.parent, os.W_OK)):
+        return False
+    return not path.exists() or (path.is_file() and path.stat().st_size == 0)
 
 
 def _stored_plan(store: Store, configs: Sequence[ExperimentConfig], resume: bool) -> Plan:

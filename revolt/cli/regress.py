@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import click
 from rich.console import Console
 from rich.table import Table
 
-from revolt.cli.options import force_option, outputs_for, workers_option
+from revolt.cli.options import force_option, json_option, outputs_for, print_json, workers_option
 from revolt.cli.parsing import flags_for
 from revolt.config import DEFAULT_PROFILE
 from revolt.errors import UsageError
@@ -28,7 +30,7 @@ from revolt.regress import (
     save_golden,
 )
 
-__all__ = ["drift_lines", "regress", "render_drifts"]
+__all__ = ["comparison_record", "drift_lines", "regress", "render_drifts"]
 
 _HEADERS = ("experiment", "rep", "gen", "measure", "golden", "current", "rel. diff")
 
@@ -59,6 +61,7 @@ _HEADERS = ("experiment", "rep", "gen", "measure", "golden", "current", "rel. di
 @click.option("--profile", default=DEFAULT_PROFILE, show_default=True, help="Config profile.")
 @workers_option
 @force_option
+@json_option
 def regress(
     config_path: Path,
     golden_path: Path,
@@ -67,13 +70,15 @@ def regress(
     profile: str,
     workers: int | None,
     force: bool,
+    as_json: bool,
 ) -> None:
     """Run a small fixed-seed evolution and compare it with a golden file.
 
     Per experiment and generation it compares the hypervolume, the number of valid
     members and the min, quartiles and max of speed and remaining charge. On the platform
     the golden file was recorded on (machine, OS, Python, numpy, PyBullet) the values must
-    be identical; elsewhere within --tolerance. Drift prints a table and exits with 1.
+    be identical; elsewhere within --tolerance. Drift prints a table (a JSON document with
+    --json) and exits with 1.
 
     \b
     Example: revolt regress --config tests/golden/regress.toml --golden tests/golden/regress.json
@@ -93,6 +98,9 @@ def regress(
         click.echo(f"wrote {golden_path}: {len(current.summaries)} generations")
         return
     comparison = compare(golden, current, tolerance)
+    if as_json:
+        print_json(comparison_record(comparison))
+        sys.exit(1 if comparison.drifted else 0)
     click.echo(_headline(comparison))
     if comparison.drifted:
         console = Console(highlight=False)
@@ -112,6 +120,33 @@ def _headline(comparison: Comparison) -> str:
         how = f"within relative tolerance {comparison.tolerance:g} (platform: {platform})"
     outcome = f"{len(comparison.drifts)} drifted" if comparison.drifted else "no drift"
     return f"compared {comparison.compared} values {how}: {outcome}"
+
+
+def comparison_record(comparison: Comparison) -> dict[str, Any]:
+    """The comparison as plain data, for ``--json`` (a missing value is null)."""
+    drifts = []
+    for drift in comparison.drifts:
+        experiment, repetition, generation = drift.key
+        relative = drift.relative
+        drifts.append(
+            {
+                "experiment": experiment,
+                "repetition": repetition,
+                "generation": generation,
+                "measure": drift.measure,
+                "golden": drift.golden,
+                "current": drift.current,
+                "relative": relative if math.isfinite(relative) else None,
+            }
+        )
+    return {
+        "compared": comparison.compared,
+        "exact": comparison.exact,
+        "tolerance": comparison.tolerance,
+        "platform_differences": comparison.platform_differences,
+        "drifted": comparison.drifted,
+        "drifts": drifts,
+    }
 
 
 def render_drifts(drifts: Sequence[Drift], console: Console) -> None:

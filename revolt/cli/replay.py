@@ -13,7 +13,7 @@ from rich.console import Console
 from rich.table import Table
 
 from revolt.body import save_body_png, to_urdf
-from revolt.cli.options import db_option, force_option, open_db, outputs_for
+from revolt.cli.options import db_option, force_option, json_option, open_db, outputs_for
 from revolt.cli.parsing import flags_for, parse_size, require_display
 from revolt.errors import RevoltError, UsageError
 from revolt.replay import (
@@ -65,7 +65,7 @@ class _ReplayCommand(click.Command):
     default=None,
     help="With --best: rank by speed (ties: charge) or by charge (ties: speed). [default: speed]",
 )
-@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+@json_option
 @click.option("--urdf", "urdf_path", type=_PATH, help="Write the robot's URDF here.")
 @click.option("--png", "png_path", type=_PATH, help="Write its top-down drawing here.")
 @click.option("--trajectory", "trajectory_path", type=_PATH, help="Write a CSV per control step.")

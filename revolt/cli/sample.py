@@ -13,7 +13,7 @@ from rich.console import Console
 from rich.table import Table
 
 from revolt.body import BodySettings, Robot, descriptors, save_body_png, to_urdf
-from revolt.cli.options import force_option, outputs_for
+from revolt.cli.options import force_option, json_option, outputs_for
 from revolt.cli.parsing import flags_for
 from revolt.config import load_config
 from revolt.errors import UsageError
@@ -39,7 +39,7 @@ def describe(robot: Robot) -> dict[str, Any]:
     required=True,
     help="Seed of the random genotype (an integer >= 0).",
 )
-@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+@json_option
 @click.option(
     "--urdf",
     "urdf_path",

@@ -66,16 +66,18 @@ _MAX_SEED = 2**63 - 1
 
 def open_store(
     url_or_path: str | Path = DEFAULT_DATABASE,
-    create: bool = True,
+    create: bool = False,
     timeout: float = DEFAULT_CONNECT_TIMEOUT,
 ) -> Store:
     """Open a revolt database: a SQLite file path or any SQLAlchemy URL.
 
-    With ``create`` true a missing SQLite file (or an empty database) gets revolt's tables;
-    with ``create`` false (the read commands) it is a :class:`UsageError` instead, and
-    nothing is created. A database that is corrupt or not revolt's raises
-    :class:`StoreError` and is left untouched. ``timeout`` bounds the seconds a database
-    server may take to answer a connection (:class:`~revolt.errors.WaitTimeout`).
+    By default (``create`` false: reading, as in a notebook) a missing SQLite file or an
+    empty database is a :class:`UsageError` naming it, and nothing is created, so a typo
+    in a path never leaves an empty database behind. With ``create`` true (what a writer
+    such as the experiment driver asks for) it gets revolt's tables instead. A database
+    that is corrupt or not revolt's raises :class:`StoreError` and is left untouched.
+    ``timeout`` bounds the seconds a database server may take to answer a connection
+    (:class:`~revolt.errors.WaitTimeout`).
     """
     return Store(connect(url_or_path, create, timeout))
 
