@@ -26,8 +26,11 @@ EXPERIMENTS = REPO / "experiments.toml"
 def test_the_paper_protocol_is_planned_as_a_long_run() -> None:
     configs = load_config(EXPERIMENTS, "paper")
     plan = make_plan(configs, {}, {})
-    # 2 experiments x 10 repetitions x (100 + 100 x 100) evaluations.
-    assert plan.evaluations == 2 * 10 * (100 + 100 * 100)
+    # 2 experiments x 10 repetitions x (mu + generations x lambda) evaluations.
+    evolution = configs[0].evolution
+    per_run = evolution.mu + evolution.generations * evolution.lam
+    assert (len(configs), configs[0].repetitions, evolution.mu) == (2, 10, 100)
+    assert plan.evaluations == 2 * 10 * per_run
     expected = plan.evaluations * (1 - BENCH_REUSE) * BENCH_CPU_S_PER_MINUTE["pybullet"]
     assert plan.cpu_s == pytest.approx(expected)
     assert plan.wall_s == pytest.approx(expected / configs[0].executor.workers)
@@ -70,6 +73,11 @@ def test_resume_prints_the_plan_from_the_database(tiny_evolved_copy: Path) -> No
     assert plan[2].startswith("  total: 0 evaluations")
 
 
+def _paper_total() -> str:
+    """The plan's total line of the paper's protocol, as evolve prints it."""
+    return make_plan(load_config(EXPERIMENTS, "paper"), {}, {}).lines()[-1]
+
+
 def _evolve_command(db: Path, *extra: str) -> list[str]:
     # No --profile: the default, the paper's whole protocol.
     evolve = [sys.executable, "-m", "revolt", "evolve", "--config", str(EXPERIMENTS)]
@@ -99,7 +107,7 @@ def test_a_terminal_is_asked_before_a_long_run_and_no_is_no(tmp_path: Path) -> N
     os.close(terminal)
     try:
         shown = _read_until(controller, "Start it?", 60)
-        assert "total: 202000 evaluations" in shown and "Start it? [y/N]" in shown, shown
+        assert _paper_total() in shown and "Start it? [y/N]" in shown, shown
         os.write(controller, b"n\n")
         shown += _read_until(controller, "not started", 30)
         assert child.wait(timeout=30) == 1
@@ -140,7 +148,8 @@ def test_a_long_run_starts_without_asking(tmp_path: Path, where: str) -> None:
         os.close(terminal)
         shown = _read_until(controller, "evaluating the initial population", 60)
     try:
-        assert "total: 202000 evaluations" in shown, shown
+        # (One worker here: the same evaluations and CPU, twice the wall time.)
+        assert _paper_total().split(" h CPU")[0] in shown, shown
         assert "evaluating the initial population" in shown and "Start it?" not in shown
         child.send_signal(signal.SIGTERM)
         assert child.wait(timeout=60) == 143
