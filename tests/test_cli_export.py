@@ -102,3 +102,60 @@ def test_a_missing_database_is_a_usage_error_and_is_not_created(tmp_path: Path) 
     assert result.exit_code == 2
     assert result.output.strip() == f"Error: no database at {missing}"
     assert not missing.exists()
+
+
+def _export(db: Path, out: Path, *args: str) -> None:
+    result = CliRunner().invoke(cli, ["export", "--db", str(db), "--out", str(out), *args])
+    assert result.exit_code == 0, result.output
+
+
+def test_the_exported_files_alone_rebuild_a_figure(tiny_evolved_db: Path, tmp_path: Path) -> None:
+    """What a user with pandas (or R) does: join the population with the robots and take
+    each generation's quartiles, and get the speed figure's CSV number for number."""
+    _export(tiny_evolved_db, tmp_path / "robots.csv")
+    _export(tiny_evolved_db, tmp_path / "population.csv", "--table", "population")
+    figure = tmp_path / "speed.png"
+    drawn = CliRunner().invoke(
+        cli, ["analyze", "--db", str(tiny_evolved_db), "--figure", "speed", "--out", str(figure)]
+    )
+    assert drawn.exit_code == 0, drawn.output
+    population = pd.read_csv(tmp_path / "population.csv")
+    robots = pd.read_csv(tmp_path / "robots.csv")
+    assert list(population.columns) == [
+        "experiment",
+        "formulation",
+        "repetition",
+        "generation",
+        "position",
+        "robot_id",
+    ]
+    members = population.merge(robots[["robot_id", "speed"]], on="robot_id", how="left")
+    assert members["speed"].notna().any() and len(members) == len(population)
+    grouped = members.groupby(["experiment", "generation"], sort=True)["speed"]
+    rebuilt = pd.DataFrame(
+        {
+            "median": grouped.median(),
+            "q1": grouped.quantile(0.25),
+            "q3": grouped.quantile(0.75),
+            "n": grouped.count(),
+        }
+    ).reset_index()
+    pd.testing.assert_frame_equal(rebuilt, pd.read_csv(figure.with_suffix(".csv")))
+
+
+def test_genotypes_and_generations_are_exported(tiny_evolved_db: Path, tmp_path: Path) -> None:
+    _export(tiny_evolved_db, tmp_path / "robots.parquet", "--genotype")
+    robots = pd.read_parquet(tmp_path / "robots.parquet")
+    with open_store(tiny_evolved_db) as store:
+        some = robots["robot_id"].iloc[-1]
+        assert robots["genotype"].iloc[-1] == store.robot(some).row.genotype_json
+        generations = store.generation_frame()
+    assert robots["genotype"].notna().all()
+    _export(tiny_evolved_db, tmp_path / "generations.csv", "--table", "generations")
+    exported = pd.read_csv(tmp_path / "generations.csv")
+    assert len(exported) == len(generations)
+    assert exported["hypervolume"].tolist() == generations["hypervolume"].tolist()
+    wrong = CliRunner().invoke(
+        cli, ["export", "--db", str(tiny_evolved_db), "--table", "population", "--genotype"]
+    )
+    assert wrong.exit_code == 2 and "--genotype adds a column to --table robots" in wrong.output

@@ -35,6 +35,7 @@ __all__ = [
     "cost_frame",
     "export_frame",
     "generation_frame",
+    "genotype_frame",
     "population_frame",
     "runs_overview",
 ]
@@ -203,6 +204,18 @@ def export_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.D
         descriptor_rows.append(json.loads(row[-1]))
     frame = _frame(records, EXPORT_COLUMNS)
     return _with_descriptors(frame, descriptor_rows)
+
+
+def genotype_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.DataFrame:
+    """``robot_id`` and ``genotype`` (its JSON text) of every evaluated robot."""
+    query = (
+        select(RobotModel.id, RobotModel.genotype)
+        .join(RunModel, RobotModel.run_id == RunModel.id)
+        .join(ExperimentModel, RunModel.experiment_id == ExperimentModel.id)
+        .order_by(ExperimentModel.name, RunModel.repetition, RobotModel.born, RobotModel.ordinal)
+    )
+    rows = session.execute(query.where(_only(experiment_ids))).all()
+    return pd.DataFrame([list(row) for row in rows], columns=["robot_id", "genotype"])
 
 
 def population_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.DataFrame:

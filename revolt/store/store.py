@@ -439,6 +439,11 @@ class Store:
         with self._reading() as session:
             return frames.export_frame(session, self._experiment_ids(session, experiments))
 
+    def genotype_frame(self, experiments: Sequence[str] | None = None) -> pd.DataFrame:
+        """``robot_id`` and ``genotype`` (JSON) of every evaluated robot."""
+        with self._reading() as session:
+            return frames.genotype_frame(session, self._experiment_ids(session, experiments))
+
     def population_frame(self, experiments: Sequence[str] | None = None) -> pd.DataFrame:
         """One row per member of each stored generation, with its measures and body size."""
         with self._reading() as session:
