@@ -39,6 +39,7 @@ from typing import Any
 import bench_evolved
 import engines
 import numpy as np
+import peer
 
 from revolt.body import BodySettings, develop
 from revolt.executors import EvalTask, EvaluationPool
@@ -382,6 +383,28 @@ def engines_part(args: argparse.Namespace) -> dict[str, Any]:
     return result
 
 
+def peer_part(args: argparse.Namespace) -> dict[str, Any]:
+    """revolt's evolved bodies in Revolve2, beside revolt on both engines (scripts/peer.py)."""
+    rows = bench_evolved.load_set(args.set, args.set_robots)
+    with ForeignLoad() as load:
+        result = peer.run(
+            REPO / "experiments.toml", rows, args.duration, args.repeats, args.peer_env
+        )
+    for label, row in result.get("peer", {}).items():
+        cpu = row["cpu_s_per_eval"]
+        print(
+            f"peer     {label:4s} joints: {row['robots']:2d} robots, CPU s per {args.duration:g} s "
+            f"evaluation: revolt-MuJoCo {cpu['mujoco']:.3f}, revolt-PyBullet "
+            f"{cpu['pybullet']:.3f}, Revolve2 {cpu['revolve2']:.3f}; throughput over "
+            f"Revolve2's: MuJoCo {row['mujoco_vs_revolve2']:.2f}, PyBullet "
+            f"{row['pybullet_vs_revolve2']:.2f} (load {result['peer_load'][0]:.2f}-"
+            f"{result['peer_load'][1]:.2f}, other programs busy on {load.cpus:.2f} CPUs)",
+            file=sys.stderr,
+        )
+    result.pop("peer_robots", None)
+    return {**result, "foreign_cpus_peer": round(load.cpus, 2)}
+
+
 PARTS = {
     "overhead": overhead_part,
     "pool": pool_part,
@@ -390,6 +413,7 @@ PARTS = {
     "settings": settings_part,
     "mujoco-settings": mujoco_settings_part,
     "engines": engines_part,
+    "peer": peer_part,
 }
 
 
@@ -402,7 +426,7 @@ def main() -> None:
     parser.add_argument("--memory-evals", type=int, default=2000, help="evaluations watched")
     parser.add_argument(
         "--parts",
-        default="overhead,pool,memory,evolved,engines",
+        default="overhead,pool,memory,evolved,engines,peer",
         help="comma-separated parts to run",
     )
     parser.add_argument(
@@ -422,6 +446,12 @@ def main() -> None:
     )
     parser.add_argument(
         "--reuse-profile", default="repro", help="the profile of the short run measuring reuse"
+    )
+    parser.add_argument(
+        "--peer-env",
+        type=Path,
+        default=peer.default_env(),
+        help="the Revolve2 environment of the peer part (made on first use)",
     )
     args = parser.parse_args()
     parts = args.parts.split(",")

@@ -29,8 +29,13 @@ SMOKE = [
 @pytest.mark.slow
 def test_bench_runs_every_default_part_and_prints_its_json(tmp_path: Path) -> None:
     env = {**os.environ, "TMPDIR": str(tmp_path)}
+    peer_env = Path.home() / ".cache" / "revolt-bench" / "revolve2"
+    if not any(peer_env.glob(".revolt-peer-*")):
+        # No Revolve2 at hand: the peer part must then skip itself, not install it.
+        env.update(PIP_NO_INDEX="1", PIP_FIND_LINKS="")
+        peer_env = tmp_path / "peer-env"
     done = subprocess.run(
-        [sys.executable, str(REPO / "scripts" / "bench.py"), *SMOKE],
+        [sys.executable, str(REPO / "scripts" / "bench.py"), *SMOKE, "--peer-env", str(peer_env)],
         capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]
@@ -43,7 +48,8 @@ def test_bench_runs_every_default_part_and_prints_its_json(tmp_path: Path) -> No
     assert 0.0 <= result["cache_reuse_share"] <= 1.0
     assert result["pool_speedup"] > 0.0
     assert result["mujoco_cpu_s_per_eval"] > 0.0
-    for line in ("small", "snake", "largest", "pool", "memory", "evolved", "engines"):
+    assert "peer" in result or "peer_skipped" in result
+    for line in ("small", "snake", "largest", "pool", "memory", "evolved", "engines", "peer"):
         assert any(row.startswith(line) for row in done.stderr.splitlines()), line
 
 
