@@ -1,14 +1,20 @@
 """Battery accounting (paper section 2.2): pure functions, no simulator.
 
 Each physics step a servo delivers mechanical power torque x angular velocity. The paper
-counts only positive work, ``dC = sum_j max(0, M_j w_j) dt``; the original code counted
-``|M_j w_j| dt`` (braking too), available as ``power="absolute"``. The velocity is the
-mid-step one, ``(v_prev + v) / 2``: the end-of-step velocity overstates positive work by
-O(dt), while the mid-step one matches the change of kinetic energy.
+counts only positive work, ``dC = sum_j max(0, M_j w_j) dt``; ``power="absolute"`` counts
+``|M_j w_j| dt`` (braking too). The velocity is the mid-step one, ``(v_prev + v) / 2``:
+the end-of-step velocity overstates positive work by O(dt), while the mid-step one
+matches the change of kinetic energy.
+
+The original code charged neither: at each controller update it drew |commanded
+velocity| x |the joint's 3-D reaction torque| for the configured update period
+(``PositionMotor::DoUpdate``, ``Battery::Update``), so holding a limb against gravity
+costs even when nothing moves. That is ``power="original"`` (:func:`update_drain`).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
 from revolt.errors import ConfigError
@@ -71,6 +77,23 @@ def _absolute_meter(states: Sequence[JointState], v_prev: list[float]) -> float:
         total += abs(state[3] * (v + v_prev[k]))
         v_prev[k] = v
     return total * 0.5
+
+
+def update_drain(
+    commands: Sequence[float], reactions: Sequence[Sequence[float]], period: float
+) -> float:
+    """Energy in J the original charges at one controller update (``power="original"``).
+
+    ``sum_j |commands[j]| x |reactions[j]| x period``: ``commands`` are the velocities
+    (rad/s) the servos are commanded at the update, ``reactions`` the 3-D reaction
+    torques (N m) across each hinge as the last physics step left them, ``period`` the
+    configured update period, 1 / control_hz (0.125 s), which the original charged
+    whatever the actual interval.
+    """
+    total = 0.0
+    for command, (x, y, z) in zip(commands, reactions, strict=True):
+        total += abs(command) * math.hypot(x, y, z)
+    return total * period
 
 
 def _mode(power: str) -> str:

@@ -36,6 +36,7 @@ from mujoco import rollout
 from revolt.brain import Brain
 from revolt.errors import RevoltError
 from revolt.measures import Measures, Pose
+from revolt.sim.battery import update_drain
 from revolt.sim.engine import Job, refused
 from revolt.sim.measures import completed, exploit, failed
 from revolt.sim.mujoco_model import Robot, compile_robot
@@ -170,6 +171,9 @@ class _Episode:
         self.sensors = np.empty((rows, model.nsensordata))
         self.controls = np.zeros((rows, model.nu))
         self.reference_before = np.empty((rows, len(robot.references)))  # commands, per period
+        # power="original": each period's commands; the hinges' torques after the last step
+        self.update_commands = np.zeros((PERIODS_PER_BLOCK, robot.joints))
+        self.reaction = np.zeros((robot.joints, 3))
         # The rollout's arguments, made once: it is called every control period.
         self.models, self.datas = [model], [self.data]
         self.state_in, self.warmstart_in = self.state[None], self.warmstart[None]
@@ -276,6 +280,7 @@ class _Episode:
         top = s.servo_speed
         error = s.servo_gain * (wanted - self.state[self.angles])
         command = np.minimum(np.maximum(error, -top), top)
+        self.update_commands[row // self.every] = command
         if robot.shared:  # the one reference turns at 1 rad/s, each tendon scaled by its command
             robot.model.wrap_prm[robot.coefficients] = -command
             self.state[self.references] = 1.0
@@ -324,7 +329,11 @@ class _Episode:
         """Meter, checks, samples and recorder over a block; how the run ended, if it did."""
         s = self.settings
         torques, velocities = self._delivered(block.rows)
-        drawn, work = self._meter(torques, velocities)
+        original = s.power == "original"
+        if original:
+            drawn, work = self._original_drain(block.rows)
+        else:
+            drawn, work = self._meter(torques, velocities)
         dry = np.flatnonzero(work >= s.capacity / s.timestep)
         rows = int(dry[0]) + 1 if dry.size else block.rows
         periods = -(-rows // s.control_every)  # the periods that started before the end
@@ -336,6 +345,8 @@ class _Episode:
         if rows:
             self.work = float(work[rows - 1])
             self.v_prev = velocities[rows - 1].copy()
+            if original:  # the hinges' torque sensors (3 of each servo's 4 readings)
+                self.reaction = self.sensors[rows - 1].reshape(-1, 4)[:, :3].copy()
             self.state[:] = self.states[rows - 1]
             self.commanded = block.commands[periods - 1]
         steps = block.first + rows
@@ -389,6 +400,19 @@ class _Episode:
             total += drawn[:, k]
         total *= 0.5
         return total, np.add.accumulate(np.concatenate(([self.work], total)))[1:]
+
+    def _original_drain(self, rows: int) -> tuple[Array, Array]:
+        """:meth:`_meter`'s result for ``power="original"``: each period's charge (work /
+        dt) on its first step, from its commands and the torques the step before left."""
+        s = self.settings
+        period = 1.0 / s.control_hz
+        torques = self.sensors[:rows].reshape(rows, self.robot.joints, 4)[:, :, :3]
+        drawn = np.zeros(rows)
+        for index, first in enumerate(range(0, rows, self.every)):
+            before = self.reaction if first == 0 else torques[first - 1]
+            commands = self.update_commands[index].tolist()
+            drawn[first] = update_drain(commands, before.tolist(), period) / s.timestep
+        return drawn, np.add.accumulate(np.concatenate(([self.work], drawn)))[1:]
 
     def _take_samples(self, block: _Block, rows: int, depleted: bool) -> None:
         """The core's roll and pitch after every ``sample_every``-th step; the step that

@@ -24,7 +24,7 @@ import numpy as np
 
 from revolt.errors import RevoltError
 from revolt.measures import Measures, Pose
-from revolt.sim.battery import make_meter
+from revolt.sim.battery import JointState, make_meter, update_drain
 from revolt.sim.bullet import pb, silenced
 from revolt.sim.engine import Job, refused, scratch_dir
 from revolt.sim.measures import completed, exploit, failed
@@ -252,6 +252,13 @@ class _Episode:
         self.start = self.scene.core_pose()
         self.last_pose = self.start
         self.states: Sequence[Any] = ()  # the latest joint states
+        # The original's measure: the velocities last commanded, and what the update
+        # charged (work / dt), paid on the first step of its period.
+        self.commands = [0.0] * len(joints)
+        self.pending = 0.0
+        if self.settings.power == "original":
+            for joint in joints:
+                pb.enableJointForceTorqueSensor(body, joint, True, physicsClientId=client)
         self.rolls: list[float] = []
         self.pitches: list[float] = []
 
@@ -274,10 +281,12 @@ class _Episode:
         s = self.settings
         gain, top = s.servo_gain, s.servo_speed
         angles = self.scene.joint_angles()
+        self.commands = commands = []
         for joint, target, angle, effort in zip(
             self.joints, wanted, angles, self.efforts, strict=True
         ):
             velocity = min(top, max(-top, gain * (target - angle)))
+            commands.append(velocity)
             pb.setJointMotorControl2(
                 self.body,
                 joint,
@@ -338,8 +347,10 @@ class _Episode:
         s = self.settings
         client, body, joints = self.client, self.body, self.joints
         step_sim, joint_states = pb.stepSimulation, pb.getJointStates
-        meter = make_meter(s.power)
+        original = s.power == "original"
+        meter = self._original_meter if original else make_meter(s.power)
         dt = s.timestep
+        period = 1.0 / s.control_hz
         limit = s.capacity / dt  # the meter returns work / dt
         v_prev = [0.0] * len(joints)
         work = power = 0.0
@@ -355,6 +366,8 @@ class _Episode:
                 if recorder is not None:
                     self._record_control(recorder, step * dt, power, work * dt)
                 self._command(step * dt)
+                if original:
+                    self._charge_update(period, dt)
             step_sim(physicsClientId=client)
             steps_run = step + 1
             if joints:
@@ -372,6 +385,20 @@ class _Episode:
                 next_sample += sample_every
                 self._sample()
         return steps_run, work * dt, False, None
+
+    def _charge_update(self, period: float, dt: float) -> None:
+        """The original's charge at this update, from the reaction torques the last step
+        left (none before the first step), to be paid on the period's first step."""
+        none = [(0.0, 0.0, 0.0)] * len(self.joints)
+        reactions = [state[2][3:] for state in self.states] or none
+        self.pending = update_drain(self.commands, reactions, period) / dt
+
+    def _original_meter(self, states: Sequence[JointState], v_prev: list[float]) -> float:
+        """A meter for ``power="original"``: the last update's charge, on its first step."""
+        for k, state in enumerate(states):
+            v_prev[k] = state[1]
+        drawn, self.pending = self.pending, 0.0
+        return drawn
 
     def _joint_sum(self) -> float:
         """Sum of the last joint velocities and torques: NaN if any of them is."""

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from revolt.errors import ConfigError
 
-POWER_MODES = ("positive", "absolute")
+POWER_MODES = ("positive", "absolute", "original")
 #: The physics engines a simulation can run on.
 ENGINES = ("pybullet", "mujoco")
 SERVOS = ("velocity", "position")
@@ -28,7 +28,11 @@ class SimSettings:
     to the nearest number of steps per period (8 Hz at 5 ms is exactly 25 steps).
 
     ``power`` is ``"positive"`` (the paper: only positive mechanical work drains the
-    battery) or ``"absolute"`` (the original code: braking costs too).
+    battery), ``"absolute"`` (|torque x velocity| each step: braking costs too) or
+    ``"original"`` (the original code's measure: at each controller update, |commanded
+    velocity| x |3-D reaction torque across the hinge| x 1 / control_hz; it needs the
+    velocity servo, and on MuJoCo the shared reference, whose hinges carry the torque
+    sensors it reads).
 
     ``servo`` is how a hinge follows its target. ``velocity`` is the original's servo: at
     each control step it commands the joint velocity ``servo_gain`` x (target - angle),
@@ -117,8 +121,22 @@ class SimSettings:
         _check_rate("control_hz", self.control_hz, self.timestep)
         _check_rate("sample_hz", self.sample_hz, self.timestep)
         _check_range("capacity", self.capacity, 0.0, 1e6, "J")
-        if self.power not in POWER_MODES:
-            raise ConfigError("power", f"must be 'positive' or 'absolute' (got {self.power!r})")
+        _check_choice("power", self.power, POWER_MODES)
+        if self.power == "original" and self.servo != "velocity":
+            raise ConfigError(
+                "power",
+                "'original' charges the velocity servo's commands: needs servo = 'velocity'",
+            )
+        if (
+            self.power == "original"
+            and self.engine == "mujoco"
+            and self.mujoco_reference != "shared"
+        ):
+            raise ConfigError(
+                "power",
+                "'original' on MuJoCo reads the shared reference's hinge torque sensors: "
+                "needs mujoco_reference = 'shared'",
+            )
         if isinstance(self.solver_iterations, bool) or not isinstance(self.solver_iterations, int):
             raise ConfigError(
                 "solver_iterations", f"must be an integer (got {self.solver_iterations!r})"
