@@ -120,9 +120,9 @@ def test_the_original_measure_runs_the_battery_dry_at_an_update(engine: str) -> 
 
 
 def test_the_original_measure_needs_the_velocity_servo_and_mujocos_shared_reference() -> None:
-    with pytest.raises(ConfigError, match="power.*servo = 'velocity'"):
+    with pytest.raises(ConfigError, match=r"power.*servo = 'velocity'"):
         SimSettings(power="original", servo="position")
-    with pytest.raises(ConfigError, match="power.*mujoco_reference = 'shared'"):
+    with pytest.raises(ConfigError, match=r"power.*mujoco_reference = 'shared'"):
         SimSettings(power="original", engine="mujoco", mujoco_reference="per-joint")
     with pytest.raises(ConfigError, match="power"):
         SimSettings(power="reaction")

@@ -15,8 +15,16 @@ from revolt.store import open_store
 
 REPO = Path(__file__).resolve().parents[1]
 SCALE = {"repetitions", "evolution.mu", "evolution.lam", "evolution.generations"}
-#: And the integrator the documented studies ran with (MuJoCo's default since is Euler).
-RECORDED = {"simulation.mujoco_integrator", "simulation.mujoco_reference"}
+#: And what the documented studies ran with that revolt's defaults have changed since:
+#: MuJoCo's integrator and servo references, survivor tournaments of k = 4, shared streams
+#: and revolt 0.2's mutation mix.
+RECORDED = {
+    "simulation.mujoco_integrator",
+    "simulation.mujoco_reference",
+    "evolution.survivor_k",
+    "evolution.paired",
+    "genotype.mutation_mix",
+}
 #: Each study and what it changes against the reference of its formulation.
 STUDIES = {
     "battery-seeded": {"evolution.seed_from"},
