@@ -72,9 +72,10 @@ def _most_energetic(path: Path) -> RobotRecord:
 def test_replays_reproduce_every_stored_measure_bit_for_bit(
     evolved_db: Path, experiment: str
 ) -> None:
-    frame = _members(evolved_db)
-    ids = sorted(set(frame[frame.experiment == experiment].robot_id))
-    assert len(ids) >= 6  # the initial population and offspring of two generations
+    with open_store(evolved_db, create=False) as store:
+        frame = store.export_frame([experiment])
+    ids = sorted(frame.robot_id)
+    assert len(ids) == 12  # the initial population and the offspring of two generations
     for record in _records(evolved_db, ids):
         result = replay(record)
         assert result.checked and result.matched, (record.row.id, result.differences)
