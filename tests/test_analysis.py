@@ -305,7 +305,8 @@ def test_welch_is_nan_with_a_note_when_a_group_is_too_small(data: AnalysisData) 
     assert small, "a threshold this high should leave a group with fewer than 2 robots"
     assert table.welch is not None and math.isnan(table.welch.p)
     assert table.welch.note is not None and small[0] in table.welch.note
-    assert f"p = NaN (fewer than 2 robots in {small[0]}" in to_markdown(table)
+    assert f"not computed (fewer than 2 robots in {small[0]}" in to_markdown(table)
+    assert "NaN" not in to_markdown(table)
     result = welch_test([1.0, 2.0], [3.0], ("a", "b"))
     assert math.isnan(result.p) and result.note == "fewer than 2 robots in b"
 

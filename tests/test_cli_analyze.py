@@ -89,7 +89,10 @@ def test_each_table_prints_as_rich_csv_json_and_markdown(database: Path, name: s
     assert document["table"] == name
     assert len(document["rows"]) == len(frame)
     markdown = run("--db", database, "--table", name, "--format", "md").output
-    assert markdown.count("\n| ") == len(frame) + 1  # header and one line per row
+    # A header and one line per row, and as much again for the per-repetition rows.
+    repetitions = document["repetitions"] or []
+    tables = 2 if document["repetitions"] is not None else 1
+    assert markdown.count("\n| ") == len(frame) + len(repetitions) + tables
 
 
 def test_table_values_match_a_direct_computation(database: Path, rows: pd.DataFrame) -> None:

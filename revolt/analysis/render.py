@@ -12,8 +12,9 @@ import pandas as pd
 from rich.console import Console
 from rich.table import Table as RichTable
 
-from revolt.analysis.stats import WelchResult
-from revolt.analysis.tables import Table
+from revolt.analysis.repetitions import RepetitionComparison
+from revolt.analysis.stats import CONFIDENCE, RESAMPLES, WelchResult
+from revolt.analysis.tables import Table, comparison_fields
 from revolt.errors import UsageError
 
 TABLE_FORMATS = ("rich", "csv", "json", "md")
@@ -24,15 +25,59 @@ def _cell(value: Any) -> str:
     if isinstance(value, bool):
         return str(value)
     if isinstance(value, float):
-        return "NaN" if math.isnan(value) else f"{value:.4g}"
+        # Nothing to summarise (no robot in the group, an SD of one robot): the table's
+        # notes say why, so the cell shows a dash rather than NaN.
+        return "-" if math.isnan(value) else f"{value:.4g}"
     return str(value)
+
+
+WELCH_LABEL = "The paper's robot-level Welch's t-test (every robot counted as a sample)"
 
 
 def _welch_line(welch: WelchResult) -> str:
     if math.isnan(welch.p):
-        return f"Welch's t-test: p = NaN ({welch.note})"
-    line = f"Welch's t-test: t = {welch.t:.4g}, p = {welch.p:.3g}"
+        return f"{WELCH_LABEL}: not computed ({welch.note})"
+    line = f"{WELCH_LABEL}: t = {welch.t:.4g}, p = {welch.p:.3g}"
     return f"{line} ({welch.note})" if welch.note else line
+
+
+def comparison_line(comparison: RepetitionComparison) -> str:
+    """The repetition-level test in one line: test, p, A12 and the bootstrap CI."""
+    head = f"Repetition-level test on the {comparison.of}, {comparison.pairing}"
+    test = comparison.test
+    if test is None:
+        return f"{head}: not computed ({comparison.missing})"
+    a, b = comparison.pair
+    symbol = "W" if test.paired else "U"
+    pairs = "a single pair" if test.n[0] == 1 else f"{test.n[0]} pairs"
+    count = pairs if test.paired else f"{test.n[0]} and {test.n[1]} repetitions"
+    line = (
+        f"{head}: {test.test} {symbol} = {test.statistic:.4g}, p = {test.p:.3g} "
+        f"({test.method}; the least p {count} can give is {test.smallest_p:.3g}); "
+        f"A12 = {test.a12:.3g} ({a} over {b}); {a} - {b} = {test.difference:.4g}"
+    )
+    if test.ci is None:
+        return f"{line} ({'; '.join(test.notes)})"
+    low, high = test.ci
+    return (
+        f"{line}, {CONFIDENCE:.0%} bootstrap CI [{low:.4g}, {high:.4g}] over repetitions "
+        f"({RESAMPLES} resamples, seed {test.seed})"
+    )
+
+
+def _test_lines(table: Table) -> list[str]:
+    """Beneath a table: its column legend, the repetition-level test, the paper's test."""
+    lines = list(table.legend)
+    if table.comparison is not None:
+        lines.append(comparison_line(table.comparison))
+    if table.welch is not None:
+        lines.append(_welch_line(table.welch))
+    return lines
+
+
+def _note(note: str, label: str) -> str:
+    # A warning (clones dominate) carries its own label.
+    return note if note.startswith("warning:") else f"{label}: {note}"
 
 
 def _rows(frame: pd.DataFrame) -> list[list[str]]:
@@ -70,9 +115,22 @@ def _legend(merged: set[str]) -> list[str]:
 
 
 def to_rich(table: Table, console: Console) -> None:
-    """Print ``table`` as a Rich table, with the test and notes beneath it."""
-    frame, merged = _compact(table.frame)
-    out = RichTable(title=table.title, caption=" ".join(_legend(merged)) or None)
+    """Print ``table`` as a Rich table (and its per-repetition rows), the tests and notes."""
+    console.print(_rich_table(table.frame, table.title))
+    if table.repetitions is not None:
+        console.print(_rich_table(table.repetitions, REPETITIONS_TITLE))
+    for line in _test_lines(table):
+        console.print(line)
+    for note in table.notes:
+        console.print(_note(note, "note"))
+
+
+REPETITIONS_TITLE = "Per repetition (the unit of replication)"
+
+
+def _rich_table(table_frame: pd.DataFrame, title: str) -> RichTable:
+    frame, merged = _compact(table_frame)
+    out = RichTable(title=title, caption=" ".join(_legend(merged)) or None)
     for column in frame.columns:
         name = str(column)
         numeric = pd.api.types.is_numeric_dtype(frame[column])
@@ -84,45 +142,52 @@ def to_rich(table: Table, console: Console) -> None:
         out.add_column(_SHORT.get(name, name), justify=justify, overflow="fold", no_wrap=whole)
     for row in _rows(frame):
         out.add_row(*row)
-    console.print(out)
-    if table.welch is not None:
-        console.print(_welch_line(table.welch))
-    for note in table.notes:
-        console.print(f"note: {note}")
+    return out
 
 
 def to_markdown(table: Table) -> str:
-    """``table`` as a GitHub-flavoured Markdown table with its title, test and notes."""
-    frame, merged = _compact(table.frame)
-    header = [str(c) for c in frame.columns]
-    lines = [f"**{table.title}**", "", "| " + " | ".join(header) + " |"]
-    lines.append("|" + "|".join("---" for _ in header) + "|")
-    lines += ["| " + " | ".join(row) + " |" for row in _rows(frame)]
-    lines += ["", *_legend(merged)] if merged else []
-    if table.welch is not None:
-        lines += ["", _welch_line(table.welch)]
-    lines += ["", *(f"Note: {note}" for note in table.notes)] if table.notes else []
+    """``table`` as a GitHub-flavoured Markdown table with its title, tests and notes."""
+    lines = _md_rows(table.frame, f"**{table.title}**")
+    if table.repetitions is not None:
+        lines += ["", *_md_rows(table.repetitions, f"{REPETITIONS_TITLE}:")]
+    lines += [line for text in _test_lines(table) for line in ("", text)]
+    lines += ["", *(_note(note, "Note") for note in table.notes)] if table.notes else []
     return "\n".join(lines) + "\n"
 
 
+def _md_rows(table_frame: pd.DataFrame, title: str) -> list[str]:
+    frame, merged = _compact(table_frame)
+    header = [str(c) for c in frame.columns]
+    lines = [title, "", "| " + " | ".join(header) + " |"]
+    lines.append("|" + "|".join("---" for _ in header) + "|")
+    lines += ["| " + " | ".join(row) + " |" for row in _rows(frame)]
+    return lines + (["", *_legend(merged)] if merged else [])
+
+
 def to_html(table: Table) -> str:
-    """``table`` as an HTML fragment: a captioned ``<table>``, then its test and notes."""
-    frame, merged = _compact(table.frame)
+    """``table`` as an HTML fragment: captioned ``<table>``s, then its tests and notes."""
+    lines, after = _html_rows(table.frame, table.title)
+    if table.repetitions is not None:
+        more, legend = _html_rows(table.repetitions, REPETITIONS_TITLE)
+        lines, after = lines + more, after + legend
+    after += _test_lines(table)
+    after += [_note(note, "Note") for note in table.notes]
+    lines += [f'<p class="note">{escape(line)}</p>' for line in after]
+    return "\n".join(lines) + "\n"
+
+
+def _html_rows(table_frame: pd.DataFrame, title: str) -> tuple[list[str], list[str]]:
+    frame, merged = _compact(table_frame)
     head = "".join(f"<th>{escape(str(c))}</th>" for c in frame.columns)
     body = "".join(
         "<tr>" + "".join(f"<td>{escape(cell)}</td>" for cell in row) + "</tr>"
         for row in _rows(frame)
     )
     lines = [
-        f"<table><caption>{escape(table.title)}</caption>",
+        f"<table><caption>{escape(title)}</caption>",
         f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>",
     ]
-    after = [*_legend(merged)]
-    if table.welch is not None:
-        after.append(_welch_line(table.welch))
-    after += [f"Note: {note}" for note in table.notes]
-    lines += [f'<p class="note">{escape(line)}</p>' for line in after]
-    return "\n".join(lines) + "\n"
+    return lines, _legend(merged)
 
 
 def _plain(value: Any) -> Any:
@@ -135,26 +200,33 @@ def _plain(value: Any) -> Any:
 
 
 def to_json(table: Table) -> str:
-    """``table`` as a JSON document: rows, the Welch test (or null) and notes."""
-    rows = [
-        {str(k): _plain(v) for k, v in record.items()}
-        for record in table.frame.to_dict(orient="records")
-    ]
+    """``table`` as a JSON document: rows, per-repetition rows, both tests (or null), notes."""
     welch = None
     if table.welch is not None:
         welch = {
             "t": _plain(table.welch.t),
             "p": _plain(table.welch.p),
             "note": table.welch.note,
+            "label": WELCH_LABEL,
         }
+    comparison = None
+    if table.comparison is not None:
+        comparison = {k: _plain(v) for k, v in comparison_fields(table.comparison).items()}
     document = {
         "table": table.name,
         "title": table.title,
-        "rows": rows,
+        "rows": _records(table.frame),
+        "repetitions": None if table.repetitions is None else _records(table.repetitions),
+        "repetition_test": comparison,
         "welch": welch,
+        "legend": list(table.legend),
         "notes": list(table.notes),
     }
     return json.dumps(document, indent=2) + "\n"
+
+
+def _records(frame: pd.DataFrame) -> list[dict[str, Any]]:
+    return [{str(k): _plain(v) for k, v in r.items()} for r in frame.to_dict(orient="records")]
 
 
 def to_csv(table: Table) -> str:

@@ -9,7 +9,7 @@ video embedded, see :mod:`revolt.analysis.html`).
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -127,6 +127,7 @@ def report_files(out: Path, fmt: str) -> list[tuple[Path, str]]:
         files += [(image, figure_format), (table, "csv")]
     for name in TABLES:
         files += [(out / f"{name}.csv", "csv"), (out / f"{name}.md", "md")]
+        files += [(out / f"{name}-repetitions.csv", "csv")]
     return files
 
 
@@ -168,6 +169,11 @@ def _write_tables(
         outputs.write_text(csv_path, to_csv(table), "csv")
         outputs.write_text(md_path, to_markdown(table), "md")
         result.written += [csv_path, md_path]
+        if table.repetitions is not None:
+            # The rows whose unit is the repetition, for recomputing the rank test.
+            per_repetition = out / f"{name}-repetitions.csv"
+            outputs.write_text(per_repetition, table.repetitions.to_csv(index=False), "csv")
+            result.written.append(per_repetition)
         result.tables.append(TableEntry(name, _short(table), csv_path))
 
 
@@ -197,7 +203,7 @@ def _short(table: Table) -> Table:
     frame = table.frame
     last = frame.groupby("experiment")["generation"].transform("max")
     title = f"{table.title}, final generation (all generations in the CSV)"
-    return Table(table.name, title, frame[frame["generation"] == last], table.welch, table.notes)
+    return replace(table, title=title, frame=frame[frame["generation"] == last])
 
 
 def overview(data: AnalysisData) -> list[dict[str, Any]]:

@@ -6,6 +6,7 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -61,3 +62,154 @@ def welch_test(a: Sequence[float], b: Sequence[float], names: tuple[str, str]) -
     if constant:
         return WelchResult(t, p, f"no spread in {', '.join(constant)}")
     return WelchResult(t, p)
+
+
+# --- Statistics whose unit is the repetition ----------------------------------------------
+
+#: Rearrangements a permutation test enumerates in full; beyond this it draws RESAMPLES.
+EXHAUSTIVE = 20_000
+RESAMPLES = 9_999
+CONFIDENCE = 0.95
+
+
+@dataclass(frozen=True)
+class RankTest:
+    """A rank test between two experiments' per-repetition values, with effect and CI.
+
+    ``a12`` is the Vargha-Delaney A: the chance that a repetition of the first experiment
+    beats one of the second (ties count half). ``difference`` is the first minus the second,
+    as the mean over repetitions (paired: the mean of the paired differences), and ``ci``
+    its percentile bootstrap interval over repetitions (None when a group has fewer than
+    two repetitions; ``notes`` then says so). ``smallest_p`` is the least p the test can
+    reach with these numbers of repetitions, whatever the data.
+    """
+
+    test: str
+    paired: bool
+    statistic: float
+    p: float
+    method: str
+    a12: float
+    difference: float
+    ci: tuple[float, float] | None
+    n: tuple[int, int]
+    smallest_p: float
+    seed: int
+    notes: tuple[str, ...] = ()
+
+
+def a12_effect(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
+    """Vargha-Delaney A12 of ``a`` over ``b``, from the Mann-Whitney U of ``a``."""
+    u = scipy_stats.mannwhitneyu(a, b, method="asymptotic").statistic
+    return float(u) / (len(a) * len(b))
+
+
+def rank_test(a: Sequence[float], b: Sequence[float], *, paired: bool, seed: int) -> RankTest:
+    """Wilcoxon signed-rank (``paired``: a[i] and b[i] share a seed) or Mann-Whitney U.
+
+    The p-value is exact where it can be: scipy's exact null distribution when there are
+    no ties, else a permutation test over every rearrangement when there are at most
+    :data:`EXHAUSTIVE`, else over :data:`RESAMPLES` drawn from ``seed``. Both groups need
+    at least one value (the caller says why when one has none).
+    """
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if paired and len(x) != len(y):
+        raise ValueError(f"paired samples of different lengths ({len(x)}, {len(y)})")
+    if not len(x) or not len(y):
+        raise ValueError("a rank test needs a value in each group")
+    rng = np.random.default_rng(seed)
+    # Two-sided, the most extreme arrangement of n signs or of m + n ranks is one of two.
+    if paired:
+        name, (statistic, p, method) = "Wilcoxon signed-rank", _wilcoxon(x, y, rng)
+        smallest = 2.0 / 2.0 ** len(x)
+    else:
+        name, (statistic, p, method) = "Mann-Whitney U", _mann_whitney(x, y, rng)
+        smallest = 2.0 / math.comb(len(x) + len(y), len(x))
+    difference, ci, notes = _bootstrap(x, y, paired, rng)
+    return RankTest(
+        test=name,
+        paired=paired,
+        statistic=statistic,
+        p=p,
+        method=method,
+        a12=a12_effect(x, y),
+        difference=difference,
+        ci=ci,
+        n=(len(x), len(y)),
+        smallest_p=min(1.0, smallest),
+        seed=seed,
+        notes=notes,
+    )
+
+
+def _permutation(count: int, rng: np.random.Generator) -> tuple[Any, str]:
+    """scipy's permutation method for ``count`` possible rearrangements, and its label."""
+    if count <= EXHAUSTIVE:
+        return scipy_stats.PermutationMethod(n_resamples=EXHAUSTIVE), "exact permutation (ties)"
+    method = scipy_stats.PermutationMethod(n_resamples=RESAMPLES, rng=rng)
+    return method, f"permutation, {RESAMPLES} resamples (ties)"
+
+
+def _mann_whitney(
+    x: np.ndarray, y: np.ndarray, rng: np.random.Generator
+) -> tuple[float, float, str]:
+    pooled = np.concatenate([x, y])
+    if len(np.unique(pooled)) == len(pooled):
+        method: Any = "exact"
+        label = "exact"
+    else:  # scipy's exact distribution assumes no ties
+        method, label = _permutation(math.comb(len(pooled), len(x)), rng)
+    result = scipy_stats.mannwhitneyu(x, y, method=method)
+    return float(result.statistic), float(result.pvalue), label
+
+
+def _wilcoxon(x: np.ndarray, y: np.ndarray, rng: np.random.Generator) -> tuple[float, float, str]:
+    d = x - y
+    if not np.any(d):
+        # scipy has no test to run on all-zero differences: there is no difference at all.
+        return 0.0, 1.0, "every pair equal"
+    magnitudes = np.abs(d[d != 0])
+    if np.all(d != 0) and len(np.unique(magnitudes)) == len(magnitudes):
+        method: Any = "exact"
+        label = "exact"
+    else:  # zeros or tied differences change the null distribution
+        method, label = _permutation(2 ** len(d), rng)
+    result = scipy_stats.wilcoxon(x, y, method=method)
+    return float(result.statistic), float(result.pvalue), label
+
+
+def _bootstrap(
+    x: np.ndarray, y: np.ndarray, paired: bool, rng: np.random.Generator
+) -> tuple[float, tuple[float, float] | None, tuple[str, ...]]:
+    """The mean difference x - y and its percentile bootstrap CI over repetitions."""
+    if paired:
+        d = x - y
+        difference = float(np.mean(d))
+        if len(d) < 2:
+            return difference, None, ("no bootstrap CI from a single pair of repetitions",)
+        result = scipy_stats.bootstrap(
+            (d,),
+            np.mean,
+            n_resamples=RESAMPLES,
+            method="percentile",
+            confidence_level=CONFIDENCE,
+            rng=rng,
+        )
+    else:
+        difference = float(np.mean(x) - np.mean(y))
+        if min(len(x), len(y)) < 2:
+            return difference, None, ("no bootstrap CI: a group has a single repetition",)
+        result = scipy_stats.bootstrap(
+            (x, y),
+            _mean_difference,
+            n_resamples=RESAMPLES,
+            method="percentile",
+            confidence_level=CONFIDENCE,
+            rng=rng,
+        )
+    low, high = result.confidence_interval
+    return difference, (float(low), float(high)), ()
+
+
+def _mean_difference(x: np.ndarray, y: np.ndarray, axis: int = -1) -> Any:
+    return np.mean(x, axis=axis) - np.mean(y, axis=axis)

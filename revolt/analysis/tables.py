@@ -2,13 +2,24 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
 
 import pandas as pd
 
 from revolt.analysis.data import AnalysisData, final_generation, require_experiments, require_pair
+from revolt.analysis.empty import empty_joints_notes, empty_threshold_notes
 from revolt.analysis.lineage import lineage_table_frame
+from revolt.analysis.repetitions import (
+    RepetitionComparison,
+    clone_warning,
+    compare_repetitions,
+    distinct_counts,
+    identities,
+    pairing,
+    per_repetition,
+)
 from revolt.analysis.stats import WelchResult, quartile_summary, welch_test
 from revolt.errors import UsageError
 
@@ -27,43 +38,115 @@ class TableOptions:
     # Table 2's caption says "over 8 joints", its text "9 joints": with ``min_joints`` the
     # table takes every robot with at least that many joints instead of exactly ``joints``.
     min_joints: int | None = None
+    # Where the threshold came from when it was not given in cm/s ("the 0.9 quantile ...").
+    threshold_basis: str | None = None
+    seed: int = 0  # the bootstrap's and the permutation tests' random stream
 
 
 @dataclass(frozen=True)
 class Table:
-    """A table's rows, the Welch test between its two groups if it has one, and notes."""
+    """A table's rows, its tests and notes.
+
+    ``welch`` is the paper's robot-level test between the two groups; ``repetitions`` has
+    one row per experiment and repetition and ``comparison`` the rank test on them, the
+    test whose unit is the repetition.
+    """
 
     name: str
     title: str
     frame: pd.DataFrame
     welch: WelchResult | None = None
     notes: tuple[str, ...] = ()
+    repetitions: pd.DataFrame | None = None
+    comparison: RepetitionComparison | None = None
+    legend: tuple[str, ...] = ()  # what the columns mean, printed beneath the tables
 
     def flat(self) -> pd.DataFrame:
-        """The rows with the test's t and p repeated on each row (for CSV)."""
+        """The rows with the tests' results repeated on each row (for CSV)."""
         frame = self.frame.copy()
         if self.welch is not None:
             frame["welch_t"] = self.welch.t
             frame["welch_p"] = self.welch.p
+        if self.comparison is not None and self.comparison.test is not None:
+            for key, value in comparison_fields(self.comparison).items():
+                frame[key] = value
         return frame
 
 
+def comparison_fields(comparison: RepetitionComparison) -> dict[str, Any]:
+    """The repetition-level test as flat fields (CSV columns, JSON)."""
+    test = comparison.test
+    fields: dict[str, Any] = {"rep_of": comparison.of, "rep_pairing": comparison.pairing}
+    if test is None:
+        return {**fields, "rep_missing": comparison.missing}
+    low, high = test.ci if test.ci is not None else (None, None)
+    return {
+        **fields,
+        "rep_test": test.test,
+        "rep_n": f"{test.n[0]}+{test.n[1]}",
+        "rep_statistic": test.statistic,
+        "rep_p": test.p,
+        "rep_method": test.method,
+        "rep_smallest_p": test.smallest_p,
+        "rep_a12": test.a12,
+        "rep_difference": test.difference,
+        "rep_ci_low": low,
+        "rep_ci_high": high,
+        "rep_seed": test.seed,
+    }
+
+
 def _group_table(
-    name: str, title: str, rows: pd.DataFrame, value: str, pair: tuple[str, str]
+    name: str,
+    title: str,
+    data: AnalysisData,
+    groups: tuple[pd.DataFrame, pd.DataFrame],
+    value: str,
+    options: TableOptions,
 ) -> Table:
-    groups = [rows.loc[rows["experiment"] == exp, value].astype(float).dropna() for exp in pair]
+    """Robot-level rows (the paper's) and per-repetition rows of ``value`` in ``chosen``.
+
+    ``groups`` is the final generation and the robots chosen from it.
+    """
+    final, chosen = groups
+    pair = require_pair(data, f"table {name}")
+    keyed = identities(data, chosen)
+    values = [keyed.loc[keyed["experiment"] == exp, value].astype(float).dropna() for exp in pair]
+    counts = [distinct_counts(keyed, exp) for exp in pair]
     frame = pd.DataFrame(
         {
             "experiment": list(pair),
-            "robots": [len(g) for g in groups],
-            f"mean_{value}": [g.mean() for g in groups],
+            "robots": [c["robots"] for c in counts],
+            "genotypes": [c["genotypes"] for c in counts],
+            "outcomes": [c["outcomes"] for c in counts],
+            f"mean_{value}": [g.mean() for g in values],
             # Sample SD (n - 1), as a reader of the paper's table would compute it.
-            f"sd_{value}": [g.std(ddof=1) for g in groups],
+            f"sd_{value}": [g.std(ddof=1) for g in values],
         }
     )
     # When the test is undefined, welch.note says why; renderers print it with the p-value.
-    welch = welch_test(groups[0].tolist(), groups[1].tolist(), pair)
-    return Table(name, title, frame, welch)
+    welch = welch_test(values[0].tolist(), values[1].tolist(), pair)
+    threshold = options.threshold if value == "speed" else None
+    summary = per_repetition(final, keyed, value, threshold)
+    comparison = compare_repetitions(
+        summary, f"median_{value}", pair, pairing(data, pair), options.seed
+    )
+    warning = clone_warning(keyed, pair)
+    notes = (f"warning: {warning}",) if warning else ()
+    faster = f", faster: the share of them faster than {_threshold_text(options)}"
+    legend = (
+        "genotypes, outcomes: how many distinct genotypes and distinct outcomes (every "
+        "measure equal) the robots are",
+        f"Per repetition: robots chosen, share: of the repetition's final robots, median and "
+        f"mean {value} of the chosen{faster if threshold is not None else ''}, bodies: "
+        "distinct developed bodies among them",
+    )
+    return Table(name, title, frame, welch, notes, summary, comparison, legend)
+
+
+def _threshold_text(options: TableOptions) -> str:
+    basis = f" ({options.threshold_basis})" if options.threshold_basis else ""
+    return f"{options.threshold:.4g} cm/s{basis}"
 
 
 def speed_threshold_table(data: AnalysisData, options: TableOptions) -> Table:
@@ -71,8 +154,9 @@ def speed_threshold_table(data: AnalysisData, options: TableOptions) -> Table:
     pair = require_pair(data, "table speed-threshold")
     final = final_generation(data, options.generation)
     fast = final[final["speed"] > options.threshold]
-    title = f"Joints of final-generation robots faster than {options.threshold:g} cm/s"
-    return _group_table("speed-threshold", title, fast, "joints", pair)
+    title = f"Joints of final-generation robots faster than {_threshold_text(options)}"
+    table = _group_table("speed-threshold", title, data, (final, fast), "joints", options)
+    return _with_notes(table, empty_threshold_notes(final, fast, pair, options.threshold))
 
 
 def joints_table(data: AnalysisData, options: TableOptions) -> Table:
@@ -87,7 +171,12 @@ def joints_table(data: AnalysisData, options: TableOptions) -> Table:
         chosen = final[final["joints"] == options.joints]
         which = f"exactly {options.joints} joints"
     title = f"Speed (cm/s) of final-generation robots with {which}"
-    return _group_table("joints", title, chosen, "speed", pair)
+    table = _group_table("joints", title, data, (final, chosen), "speed", options)
+    return _with_notes(table, empty_joints_notes(final, chosen, pair, which))
+
+
+def _with_notes(table: Table, notes: Sequence[str]) -> Table:
+    return replace(table, notes=(*notes, *table.notes))
 
 
 def summary_table(data: AnalysisData, options: TableOptions) -> Table:

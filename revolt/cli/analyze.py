@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -33,6 +32,7 @@ from revolt.analysis import (
     write_report,
 )
 from revolt.analysis.tables import DEFAULT_JOINTS
+from revolt.analysis.threshold import parse_threshold, resolve_threshold
 from revolt.analysis.videos import RecordLookup
 from revolt.cli.options import (
     db_option,
@@ -72,7 +72,21 @@ _TABLE_KINDS = {"csv": "csv", "json": "json", "md": "md", "rich": "txt"}
 @click.option(
     "--experiment", "experiments", multiple=True, metavar="NAME", help="Only these (repeatable)."
 )
-@click.option("--threshold", type=float, default=7.0, show_default=True, help="Speed line, cm/s.")
+@click.option(
+    "--threshold",
+    default="7",
+    show_default=True,
+    help="Speed line: cm/s (7), a quantile of the pooled final speeds (q0.9), or the "
+    "paper's 7 cm/s scaled by the battery median against the paper's 3.95 (paper, paper:1.5).",
+)
+@click.option(
+    "--seed",
+    "stats_seed",
+    type=int,
+    default=0,
+    show_default=True,
+    help="Random stream of the bootstrap CIs and permutation tests (printed with them).",
+)
 @click.option(
     "--joints", type=int, default=None, help="table joints: robots with exactly N joints [9]."
 )
@@ -113,7 +127,8 @@ def analyze(
     out: Path | None,
     fmt: str | None,
     experiments: Sequence[str],
-    threshold: float,
+    threshold: str,
+    stats_seed: int,
     joints: int | None,
     min_joints: int | None,
     generation: int | None,
@@ -149,17 +164,22 @@ def analyze(
         raise UsageError("give --joints N (exactly N) or --min-joints N (N or more), not both")
     joints = DEFAULT_JOINTS if joints is None else joints
     fmt = _json_format(as_json, fmt, table)
-    _check_ranges(threshold, min(joints, min_joints or joints), generation, max_bodies)
+    parse_threshold(threshold)  # a malformed value fails before the database is opened
+    _check_ranges(min(joints, min_joints or joints), generation, max_bodies)
     _check_generation(figure, table, generation)
-    figure_options = FigureOptions(
-        threshold, generation, battery, max_bodies, copies, robot, _axes(morphospace)
-    )
-    table_options = TableOptions(threshold, joints, generation, robot, min_joints)
+    axes = _axes(morphospace)
     with flags_for({"seconds": "--video-seconds"}):
         video_settings = VideoSettings(seconds=video_seconds)
     outputs = outputs_for(db, force)
     with flags_for({"experiment": "--experiment"}), open_db(db, db_timeout) as store:
         data = load_analysis(store, tuple(experiments))
+        speed_line = resolve_threshold(threshold, data, generation, battery)
+        figure_options = FigureOptions(
+            speed_line.value, generation, battery, max_bodies, copies, robot, axes
+        )
+        table_options = TableOptions(
+            speed_line.value, joints, generation, robot, min_joints, speed_line.basis, stats_seed
+        )
         written: Written | None
         if figure is not None:
             written = _figure(data, figure, out, fmt, figure_options, outputs)
@@ -195,10 +215,8 @@ def _axes(text: str) -> tuple[str, str]:
     return names[0], names[1]
 
 
-def _check_ranges(threshold: float, joints: int, generation: int | None, max_bodies: int) -> None:
+def _check_ranges(joints: int, generation: int | None, max_bodies: int) -> None:
     # (--video-seconds is checked by VideoSettings, also before anything is read.)
-    if not math.isfinite(threshold):
-        raise UsageError(f"--threshold must be a finite speed in cm/s (got {threshold})")
     if joints < 0:
         raise UsageError(f"--joints must be 0 or more (got {joints})")
     if generation is not None and generation < 0:

@@ -1,0 +1,328 @@
+"""Statistics whose unit is the repetition, on a hand-made store with clones.
+
+Every robot is stored through the store's API with a real genotype whose body the
+analysis develops again; the measures are chosen by hand so that the distinct counts,
+the per-repetition medians and the tests can be worked out here independently.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from scipy import stats
+
+from revolt.analysis import TableOptions, load_analysis, make_table, render_text
+from revolt.analysis.stats import RESAMPLES, a12_effect, rank_test
+from revolt.body import descriptors
+from revolt.cli import cli
+from revolt.config import ExperimentConfig
+from revolt.executors import EvalTask
+from revolt.genotype import from_text, to_json
+from revolt.measures import Measures
+from revolt.store import RobotRow, open_store, robot_id
+
+# Two genotypes of one body (same hinge, other oscillator) and one of a larger body.
+ONE = to_json(from_text({"C": "C addf AJ1(2,3,4)"}))
+SAME_BODY = to_json(from_text({"C": "C addf AJ1(5,6,7)"}))
+LARGER = to_json(from_text({"C": "C addf AJ1(2,3,4) addf AJ2(5,6,7)"}))
+
+# Per experiment and repetition: the final population as (genotype, speed) pairs.
+# Equal pairs are clones: the same genotype with the same outcome.
+POPULATIONS = {
+    "baseline": [
+        [(ONE, 3.0)] * 4,
+        [(ONE, 3.5), (ONE, 3.5), (SAME_BODY, 3.6), (SAME_BODY, 3.6)],
+        [(ONE, 4.0), (ONE, 4.0), (ONE, 4.0), (LARGER, 1.0)],
+    ],
+    "battery": [
+        [(ONE, 1.0), (ONE, 1.0), (SAME_BODY, 1.2), (LARGER, 2.0)],
+        [(ONE, 2.5), (SAME_BODY, 0.5), (SAME_BODY, 0.7), (LARGER, 0.1)],
+        [(ONE, 1.5), (ONE, 1.5), (ONE, 1.5), (SAME_BODY, 1.9)],
+    ],
+}
+
+
+def _row(config: ExperimentConfig, rid: str, genotype: str, speed: float) -> RobotRow:
+    body = EvalTask.of(config, genotype).develop().body
+    energy = 0.05 / speed  # one outcome per speed, as a simulation would give
+    return RobotRow(
+        id=rid,
+        genotype_json=genotype,
+        parents=(),
+        born=0,
+        descriptors=descriptors(body),
+        measures=Measures(
+            speed=speed,
+            remaining_charge=1.0 - energy,
+            energy=energy,
+            balance=0.9,
+            lifetime=2.0,
+            depleted=False,
+            valid=True,
+            failure=None,
+            final_pose=(speed, 0.0, 0.1, 0.0, 0.0, 0.0, 1.0),
+        ),
+    )
+
+
+def _store(path: Path, tiny_config: Callable[..., ExperimentConfig], battery_seed: int) -> Path:
+    with open_store(path) as store:
+        for name, repetitions in POPULATIONS.items():
+            config = tiny_config(name)
+            if name == "battery":
+                config = dataclasses.replace(config, seed=battery_seed)
+            experiment = store.create_experiment(config)
+            for repetition, members in enumerate(repetitions):
+                run = store.create_run(experiment, repetition, seed=config.seed + repetition)
+                rows = [
+                    _row(config, robot_id(name, repetition, 0, i), genotype, speed)
+                    for i, (genotype, speed) in enumerate(members)
+                ]
+                ids = [row.id for row in rows]
+                store.save_generation(run, 0, rows, ids, 0.0, {}, 0.1, len(rows))
+                store.set_run_status(run, "finished")
+    return path
+
+
+@pytest.fixture
+def clones_db(tmp_path: Path, tiny_config: Callable[..., ExperimentConfig]) -> Path:
+    """Both experiments on one seed: their repetitions are paired."""
+    return _store(tmp_path / "clones.db", tiny_config, tiny_config("baseline").seed)
+
+
+def _joints(genotype: str, tiny_config: Callable[..., ExperimentConfig]) -> int:
+    return len(EvalTask.of(tiny_config("baseline"), genotype).develop().body.hinges)
+
+
+def _chosen_medians(name: str, keep: Callable[[str], bool]) -> list[float]:
+    return [
+        float(np.median([speed for genotype, speed in members if keep(genotype)]))
+        for members in POPULATIONS[name]
+    ]
+
+
+def test_joints_table_counts_distinct_robots_and_tests_the_repetitions(
+    clones_db: Path, tiny_config: Callable[..., ExperimentConfig]
+) -> None:
+    joints = _joints(ONE, tiny_config)
+    assert joints == _joints(SAME_BODY, tiny_config) != _joints(LARGER, tiny_config)
+    with open_store(clones_db, create=False) as store:
+        table = make_table("joints", load_analysis(store), TableOptions(joints=joints))
+    rows = table.frame.set_index("experiment")
+    # baseline: 11 robots of one body: 2 genotypes, outcomes 3.0, 3.5, 3.6, 4.0.
+    assert rows.loc["baseline", ["robots", "genotypes", "outcomes"]].tolist() == [11, 2, 4]
+    # battery: 10 robots: outcomes 1.0, 1.2, 2.5, 0.5, 0.7, 1.5, 1.9.
+    assert rows.loc["battery", ["robots", "genotypes", "outcomes"]].tolist() == [10, 2, 7]
+    assert any(
+        "clones dominate" in note and "baseline's 11 robots are 4 distinct outcomes" in note
+        for note in table.notes
+    )
+    assert not any("battery's" in note for note in table.notes)
+
+    per_rep = table.repetitions
+    assert per_rep is not None
+    assert per_rep["bodies"].tolist() == [1] * 6  # ONE and SAME_BODY develop alike
+    assert per_rep["robots"].tolist() == [4, 4, 3, 3, 3, 4]
+    assert per_rep["share"].tolist() == pytest.approx([1, 1, 0.75, 0.75, 0.75, 1])
+    keep = lambda genotype: genotype != LARGER  # noqa: E731
+    baseline, battery = _chosen_medians("baseline", keep), _chosen_medians("battery", keep)
+    assert per_rep["median_speed"].tolist() == pytest.approx(baseline + battery)
+    # faster than 7 cm/s: none
+    assert per_rep["faster"].tolist() == [0.0] * 6
+
+    assert table.comparison is not None and table.comparison.test is not None
+    test = table.comparison.test
+    assert test.paired and "paired by seed" in table.comparison.pairing
+    expected = stats.wilcoxon(baseline, battery, method="exact")
+    assert test.test == "Wilcoxon signed-rank" and test.method == "exact"
+    assert test.statistic == expected.statistic and test.p == pytest.approx(expected.pvalue)
+    assert test.p == pytest.approx(0.25) == test.smallest_p  # 3 pairs, all one way
+    # Every baseline repetition beats every battery repetition.
+    assert test.a12 == 1.0
+    assert test.difference == pytest.approx(np.mean(np.subtract(baseline, battery)))
+    bootstrap = stats.bootstrap(
+        (np.subtract(baseline, battery),),
+        np.mean,
+        n_resamples=RESAMPLES,
+        method="percentile",
+        rng=np.random.default_rng(0),
+    )
+    assert test.ci == pytest.approx(tuple(bootstrap.confidence_interval))
+
+
+def test_experiments_on_different_seeds_are_compared_with_mann_whitney(
+    tmp_path: Path, tiny_config: Callable[..., ExperimentConfig]
+) -> None:
+    db = _store(tmp_path / "independent.db", tiny_config, battery_seed=99)
+    joints = _joints(ONE, tiny_config)
+    with open_store(db, create=False) as store:
+        table = make_table("joints", load_analysis(store), TableOptions(joints=joints, seed=3))
+    assert table.comparison is not None and table.comparison.test is not None
+    test = table.comparison.test
+    assert not test.paired and "seeds differ" in table.comparison.pairing
+    keep = lambda genotype: genotype != LARGER  # noqa: E731
+    baseline, battery = _chosen_medians("baseline", keep), _chosen_medians("battery", keep)
+    expected = stats.mannwhitneyu(baseline, battery, method="exact")
+    assert test.test == "Mann-Whitney U" and test.method == "exact"
+    assert (test.statistic, test.p) == pytest.approx((expected.statistic, expected.pvalue))
+    assert test.smallest_p == pytest.approx(0.1)  # 2 / C(6, 3)
+    text = render_text(table, "md")
+    assert "Mann-Whitney U U = 9, p = 0.1 (exact" in text and "seed 3" in text
+    assert "The paper's robot-level Welch's t-test" in text and "NaN" not in text
+
+
+def _hand_a12(a: list[float], b: list[float]) -> float:
+    wins = sum(1.0 if x > y else 0.5 if x == y else 0.0 for x in a for y in b)
+    return wins / (len(a) * len(b))
+
+
+def test_a12_is_the_share_of_wins_with_ties_counting_half() -> None:
+    a, b = [3.0, 2.0, 2.0, 5.0], [2.0, 1.0, 4.0]
+    assert a12_effect(a, b) == pytest.approx(_hand_a12(a, b)) == pytest.approx(8 / 12)
+    assert a12_effect(b, a) == pytest.approx(1 - 8 / 12)
+
+
+def _hand_u(a: tuple[float, ...], b: tuple[float, ...]) -> float:
+    return sum(1.0 if x > y else 0.5 if x == y else 0.0 for x in a for y in b)
+
+
+def test_tied_repetitions_get_the_exact_permutation_p() -> None:
+    # Ties (integer medians of joints, say) void scipy's exact table: every split of the
+    # six values into 3 and 3 is enumerated instead, here by hand.
+    a, b = [5.0, 5.0, 6.0], [4.0, 5.0, 4.0]
+    result = rank_test(a, b, paired=False, seed=0)
+    assert result.method == "exact permutation (ties)"
+    pooled = a + b
+    observed = abs(_hand_u(tuple(a), tuple(b)) - 4.5)
+    splits = list(itertools.combinations(range(6), 3))
+    extreme = 0
+    for chosen in splits:
+        x = tuple(pooled[i] for i in chosen)
+        y = tuple(pooled[i] for i in range(6) if i not in chosen)
+        extreme += abs(_hand_u(x, y) - 4.5) >= observed - 1e-12
+    assert result.p == pytest.approx(extreme / len(splits))
+    assert result.statistic == _hand_u(tuple(a), tuple(b))
+    assert result.a12 == pytest.approx(_hand_a12(a, b))
+
+
+def test_one_repetition_each_gives_p_1_and_no_interval() -> None:
+    result = rank_test([2.0], [1.0], paired=True, seed=0)
+    assert (result.p, result.smallest_p, result.ci) == (1.0, 1.0, None)
+    assert result.notes == ("no bootstrap CI from a single pair of repetitions",)
+    same = rank_test([1.0, 2.0], [1.0, 2.0], paired=True, seed=0)
+    assert (same.p, same.difference, same.ci) == (1.0, 0.0, (0.0, 0.0))
+
+
+def test_the_seed_is_recorded_and_decides_the_interval() -> None:
+    a, b = [3.1, 2.9, 3.6, 3.3, 2.8], [1.2, 2.0, 1.7, 1.1, 2.2]
+    first, again = (rank_test(a, b, paired=False, seed=7) for _ in range(2))
+    other = rank_test(a, b, paired=False, seed=8)
+    assert first == again and first.seed == 7
+    assert first.ci != other.ci and first.p == other.p
+
+
+def test_cli_prints_both_tests_and_takes_a_quantile_threshold(clones_db: Path) -> None:
+    result = CliRunner().invoke(
+        cli, ["analyze", "--db", str(clones_db), "--table", "speed-threshold", "--threshold",
+              "q0.5", "--format", "json", "--seed", "5"]
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    document = json.loads(result.output)
+    speeds = [speed for members in POPULATIONS.values() for rep in members for _, speed in rep]
+    value = float(np.quantile(speeds, 0.5))
+    assert f"faster than {value:.4g} cm/s (the 0.5 quantile" in document["title"]
+    fast = [s for members in POPULATIONS.values() for rep in members for _, s in rep if s > value]
+    assert sum(row["robots"] for row in document["rows"]) == len(fast)
+    assert document["repetition_test"]["rep_seed"] == 5
+    assert document["welch"]["label"].startswith("The paper's robot-level")
+
+
+def test_paper_threshold_scales_by_the_battery_median(clones_db: Path) -> None:
+    result = CliRunner().invoke(
+        cli, ["analyze", "--db", str(clones_db), "--table", "speed-threshold",
+              "--threshold", "paper:2", "--format", "json"]
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    battery = [speed for rep in POPULATIONS["battery"] for _, speed in rep]
+    value = 2 * 7.0 * float(np.median(battery)) / 3.95
+    title = json.loads(result.output)["title"]
+    assert f"faster than {value:.4g} cm/s (2 x the paper's 7 cm/s scaled by battery" in title
+
+
+@pytest.mark.parametrize("bad", ["q1.5", "paper:-1", "fast", "nan"])
+def test_a_bad_threshold_is_one_line_and_exit_2(clones_db: Path, bad: str) -> None:
+    result = CliRunner().invoke(
+        cli, ["analyze", "--db", str(clones_db), "--table", "joints", "--threshold", bad]
+    )
+    assert result.exit_code == 2
+    assert "--threshold" in result.output and "Traceback" not in result.output
+    assert len(result.output.strip().splitlines()) == 1
+
+
+# --- small runs: tables with nothing in them say why --------------------------------------
+
+
+def test_an_empty_threshold_table_names_the_fastest_robot_and_a_threshold_to_try(
+    tiny_evolved_db: Path,
+) -> None:
+    with open_store(tiny_evolved_db, create=False) as store:
+        final = store.population_frame()
+    final = final[final["generation"] == final.groupby("experiment")["generation"].transform("max")]
+    line = float(final["speed"].max()) + 1.0
+    result = CliRunner().invoke(
+        cli, ["analyze", "--db", str(tiny_evolved_db), "--table", "speed-threshold",
+              "--threshold", str(line), "--format", "md"]
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "NaN" not in result.output
+    for name, rows in final.groupby("experiment"):
+        best = rows.sort_values("speed", ascending=False).iloc[0]
+        assert (
+            f"{name}: no final robot is faster than {line:.4g} cm/s (its fastest, "
+            f"{best['robot_id']}, reaches {best['speed']:.3g} cm/s); try a lower --threshold"
+        ) in result.output
+    assert "--threshold q" in result.output
+    assert "Repetition-level test on the median joints per repetition" in result.output
+    assert "not computed (no repetition of baseline or battery has a value)" in result.output
+
+
+def test_an_empty_joints_table_lists_the_joints_there_are(tiny_evolved_db: Path) -> None:
+    with open_store(tiny_evolved_db, create=False) as store:
+        final = store.population_frame()
+    final = final[final["generation"] == final.groupby("experiment")["generation"].transform("max")]
+    absent = max(int(final["joints"].max()) + 1, 1)
+    result = CliRunner().invoke(
+        cli, ["analyze", "--db", str(tiny_evolved_db), "--table", "joints",
+              "--joints", str(absent)]
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    text = " ".join(result.output.split())  # Rich wraps long lines
+    assert "NaN" not in text
+    for name, rows in final.groupby("experiment"):
+        most = int(rows["joints"].max())
+        assert f"{name}: no final robot has exactly {absent} joints (its {len(rows)} final" in text
+        assert f"try --joints {most} or --min-joints {most}" in text
+
+
+def test_the_report_of_a_small_run_has_no_nan(tiny_evolved_db: Path, tmp_path: Path) -> None:
+    out = tmp_path / "report"
+    result = CliRunner().invoke(
+        cli, ["analyze", "--db", str(tiny_evolved_db), "--all", "--no-videos", "--out", str(out)]
+    )
+    assert result.exit_code == 0, result.output
+    pages = sorted(out.glob("*.md"))
+    assert out / "report.md" in pages and out / "joints.md" in pages
+    for page in pages:
+        assert "NaN" not in page.read_text(), page.name
+    for csv in out.glob("*.csv"):
+        assert "nan" not in csv.read_text().lower(), csv.name
+    per_rep = (out / "joints-repetitions.csv").read_text().splitlines()
+    assert per_rep[0].startswith("experiment,repetition,robots,share,median_speed")
+    assert "Repetition-level test on the median speed" in (out / "report.md").read_text()
