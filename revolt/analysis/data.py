@@ -33,7 +33,7 @@ GenotypeLookup = Callable[[Sequence[str]], Mapping[str, str]]
 
 
 def _no_genotypes(robot_ids: Sequence[str]) -> Mapping[str, str]:
-    raise UsageError("no genotypes available: the bodies figure needs a database")
+    raise UsageError("no genotypes available: drawing or counting bodies needs a database")
 
 
 @dataclass(frozen=True)
