@@ -72,11 +72,18 @@ def _row(config: ExperimentConfig, rid: str, genotype: str, speed: float) -> Rob
     )
 
 
-def _store(path: Path, tiny_config: Callable[..., ExperimentConfig], battery_seed: int) -> Path:
+def _store(
+    path: Path,
+    tiny_config: Callable[..., ExperimentConfig],
+    battery_seed: int | None = None,
+    paired: bool = True,
+) -> Path:
     with open_store(path) as store:
         for name, repetitions in POPULATIONS.items():
             config = tiny_config(name)
-            if name == "battery":
+            evolution = dataclasses.replace(config.evolution, paired=paired)
+            config = dataclasses.replace(config, evolution=evolution)
+            if name == "battery" and battery_seed is not None:
                 config = dataclasses.replace(config, seed=battery_seed)
             experiment = store.create_experiment(config)
             for repetition, members in enumerate(repetitions):
@@ -93,8 +100,8 @@ def _store(path: Path, tiny_config: Callable[..., ExperimentConfig], battery_see
 
 @pytest.fixture
 def clones_db(tmp_path: Path, tiny_config: Callable[..., ExperimentConfig]) -> Path:
-    """Both experiments on one seed: their repetitions are paired."""
-    return _store(tmp_path / "clones.db", tiny_config, tiny_config("baseline").seed)
+    """Both experiments on one seed and shared streams: their repetitions are paired."""
+    return _store(tmp_path / "clones.db", tiny_config)
 
 
 def _joints(genotype: str, tiny_config: Callable[..., ExperimentConfig]) -> int:
@@ -139,7 +146,11 @@ def test_joints_table_counts_distinct_robots_and_tests_the_repetitions(
 
     assert table.comparison is not None and table.comparison.test is not None
     test = table.comparison.test
-    assert test.paired and "paired by seed" in table.comparison.pairing
+    seed = tiny_config("baseline").seed
+    assert (
+        test.paired
+        and table.comparison.pairing == f"paired (evolution.paired, both on seed {seed})"
+    )
     expected = stats.wilcoxon(baseline, battery, method="exact")
     assert test.test == "Wilcoxon signed-rank" and test.method == "exact"
     assert test.statistic == expected.statistic and test.p == pytest.approx(expected.pvalue)
@@ -157,16 +168,24 @@ def test_joints_table_counts_distinct_robots_and_tests_the_repetitions(
     assert test.ci == pytest.approx(tuple(bootstrap.confidence_interval))
 
 
-def test_experiments_on_different_seeds_are_compared_with_mann_whitney(
-    tmp_path: Path, tiny_config: Callable[..., ExperimentConfig]
+@pytest.mark.parametrize(
+    ("battery_seed", "paired", "why"),
+    [(99, True, "their seeds differ"), (None, False, "evolution.paired = false")],
+)
+def test_independent_experiments_are_compared_with_mann_whitney(
+    tmp_path: Path,
+    tiny_config: Callable[..., ExperimentConfig],
+    battery_seed: int | None,
+    paired: bool,
+    why: str,
 ) -> None:
-    db = _store(tmp_path / "independent.db", tiny_config, battery_seed=99)
+    db = _store(tmp_path / "independent.db", tiny_config, battery_seed, paired)
     joints = _joints(ONE, tiny_config)
     with open_store(db, create=False) as store:
         table = make_table("joints", load_analysis(store), TableOptions(joints=joints, seed=3))
     assert table.comparison is not None and table.comparison.test is not None
     test = table.comparison.test
-    assert not test.paired and "seeds differ" in table.comparison.pairing
+    assert not test.paired and why in table.comparison.pairing
     keep = lambda genotype: genotype != LARGER  # noqa: E731
     baseline, battery = _chosen_medians("baseline", keep), _chosen_medians("battery", keep)
     expected = stats.mannwhitneyu(baseline, battery, method="exact")

@@ -127,23 +127,24 @@ def per_repetition(
 
 
 def pairing(data: AnalysisData, pair: Sequence[str]) -> tuple[bool, str]:
-    """Whether repetition r of one experiment is paired with repetition r of the other.
+    """Whether repetition r of one experiment is paired with repetition r of the other,
+    and why, in words for the table.
 
-    A stored ``paired`` choice decides; without one, experiments are paired when they
-    share their seed (repetition r of each then starts from the same initial population).
+    Experiments share their random streams (``evolution.paired``, which a config stored
+    before the key means) and, with the same seed, repetition r of each starts from the
+    same initial population: common random numbers, compared pair by pair. Otherwise
+    each draws its own streams and the repetitions are independent samples.
     """
     configs = [experiment_config(data, name) for name in pair]
-    stored = {getattr(c, "paired", None) for c in configs if c is not None}
-    stored.discard(None)
-    if len(stored) == 1:
-        paired = bool(stored.pop())
-        return paired, "paired (stored)" if paired else "independent (stored)"
     if any(c is None for c in configs):
-        return False, "independent (no stored config to compare seeds)"
+        return False, "independent (no stored config to tell whether they share streams)"
+    flags = {c.evolution.paired for c in configs if c is not None}
     seeds = {c.seed for c in configs if c is not None}
-    if len(seeds) == 1:
-        return True, f"paired by seed (both experiments use seed {seeds.pop()})"
-    return False, "independent (the experiments' seeds differ)"
+    if flags == {True} and len(seeds) == 1:
+        return True, f"paired (evolution.paired, both on seed {seeds.pop()})"
+    if flags == {True}:
+        return False, "independent (evolution.paired, but their seeds differ)"
+    return False, "independent (each experiment draws its own streams: evolution.paired = false)"
 
 
 def compare_repetitions(
