@@ -347,7 +347,7 @@ def test_comparisons_need_two_experiments(data: AnalysisData) -> None:
     for name in ("speed", "battery", "balance", "size-speed"):
         with pytest.raises(UsageError, match=r"compares 2 experiments .* only 1 .*\(battery\)"):
             make_figure(name, single)
-    for name in ("speed-threshold", "joints"):
+    for name in ("speed-threshold", "joints", "findings"):
         with pytest.raises(UsageError, match="only 1"):
             make_table(name, single)
     assert len(make_figure("pareto", single).data) == len(_final(single))

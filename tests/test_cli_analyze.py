@@ -84,7 +84,9 @@ def test_each_table_prints_as_rich_csv_json_and_markdown(database: Path, name: s
     csv = run("--db", database, "--table", name, "--format", "csv")
     assert csv.exit_code == 0, csv.output
     frame = pd.read_csv(pd.io.common.StringIO(csv.output))
-    assert set(frame["experiment"]) == {"baseline", "battery"}
+    # The findings have a row per finding and a column of values per experiment.
+    names = set(frame["experiment"]) if name != "findings" else set(frame.columns)
+    assert {"baseline", "battery"} <= names
     document = json.loads(run("--db", database, "--table", name, "--format", "json").output)
     assert document["table"] == name
     assert len(document["rows"]) == len(frame)

@@ -345,3 +345,40 @@ def test_the_report_of_a_small_run_has_no_nan(tiny_evolved_db: Path, tmp_path: P
     per_rep = (out / "joints-repetitions.csv").read_text().splitlines()
     assert per_rep[0].startswith("experiment,repetition,robots,share,median_speed")
     assert "Repetition-level test on the median speed" in (out / "report.md").read_text()
+
+
+def test_findings_table_tests_each_finding_on_the_repetitions(clones_db: Path) -> None:
+    with open_store(clones_db, create=False) as store:
+        table = make_table("findings", load_analysis(store), TableOptions(threshold=3.2))
+    speeds = {
+        name: [[speed for _, speed in members] for members in reps]
+        for name, reps in POPULATIONS.items()
+    }
+    per_rep = table.repetitions
+    assert per_rep is not None
+    medians = {name: [float(np.median(rep)) for rep in reps] for name, reps in speeds.items()}
+    assert per_rep["speed"].tolist() == pytest.approx(medians["baseline"] + medians["battery"])
+    faster = [np.mean(np.array(rep) > 3.2) for name in POPULATIONS for rep in speeds[name]]
+    assert per_rep["faster"].tolist() == pytest.approx(faster)
+    # ONE and SAME_BODY are one body, LARGER another.
+    assert per_rep["bodies"].tolist() == [1, 1, 2, 2, 2, 1]
+    rows = table.frame.set_index("finding")
+    speed = rows.loc["median speed (cm/s)"]
+    assert speed["baseline"] == "3, 3.55, 4" and speed["battery"] == "1.1, 0.6, 1.5"
+    expected = stats.wilcoxon(medians["baseline"], medians["battery"], method="exact")
+    assert speed["p"] == pytest.approx(expected.pvalue) and speed["test"] == "Wilcoxon (exact)"
+    pooled = [list(itertools.chain.from_iterable(speeds[name])) for name in POPULATIONS]
+    welch = stats.ttest_ind(pooled[0], pooled[1], equal_var=False)
+    assert speed["robot_welch_p"] == pytest.approx(welch.pvalue)
+    # Differences in bodies -1, -1, +1: every sign flip of three equal ranks gives p = 1.
+    bodies = rows.loc["distinct bodies"]
+    assert bodies["test"] == "Wilcoxon (exact permutation (ties))" and bodies["p"] == 1.0
+    assert bodies["a12"] == pytest.approx(_hand_a12([1, 1, 2], [2, 2, 1]))
+    assert any("clones dominate" in note for note in table.notes)
+    text = render_text(table, "md")
+    assert "difference [95% CI]" in text and "NaN" not in text
+
+
+def test_one_repetition_against_one_with_a_tie_gives_p_1() -> None:
+    result = rank_test([1.0], [1.0], paired=False, seed=0)
+    assert (result.p, result.a12, result.ci) == (1.0, 0.5, None)

@@ -85,15 +85,23 @@ def _rows(frame: pd.DataFrame) -> list[list[str]]:
 
 
 def _compact(frame: pd.DataFrame) -> tuple[pd.DataFrame, set[str]]:
-    """For reading: each ``X_median``/``X_q1``/``X_q3`` triple as one ``X`` column.
+    """For reading: each ``X_median``/``X_q1``/``X_q3`` triple as one ``X`` column, and a
+    ``difference`` with its ``ci_low``/``ci_high`` as one ``difference [95% CI]`` column.
 
-    Returns the frame and the names of the merged columns (cells "median [q1, q3]").
+    Returns the frame and the names of the merged quartile columns (cells "median [q1, q3]").
     """
     out = pd.DataFrame(index=frame.index)
     merged = set()
+    interval = {"difference", "ci_low", "ci_high"} <= set(frame.columns)
     for column in frame.columns:
         name = str(column)
-        if name.endswith(("_q1", "_q3")):
+        if name.endswith(("_q1", "_q3")) or (interval and name in ("ci_low", "ci_high")):
+            continue
+        if interval and name == "difference":
+            out[f"difference [{CONFIDENCE:.0%} CI]"] = [
+                f"{_cell(d)} [{_cell(a)}, {_cell(b)}]" if not math.isnan(a) else _cell(d)
+                for d, a, b in zip(frame[name], frame["ci_low"], frame["ci_high"], strict=True)
+            ]
             continue
         if name.endswith("_median") and {f"{name[:-7]}_q1", f"{name[:-7]}_q3"} <= set(frame):
             base = name[:-7]

@@ -157,6 +157,9 @@ def _mann_whitney(
     if len(np.unique(pooled)) == len(pooled):
         method: Any = "exact"
         label = "exact"
+    elif min(len(x), len(y)) < 2:
+        # A permutation test needs two values a group; one against one can only give 1.
+        method, label = "exact", "exact, ties not corrected"
     else:  # scipy's exact distribution assumes no ties
         method, label = _permutation(math.comb(len(pooled), len(x)), rng)
     result = scipy_stats.mannwhitneyu(x, y, method=method)

@@ -133,7 +133,7 @@ def _group_table(
     )
     warning = clone_warning(keyed, pair)
     notes = (f"warning: {warning}",) if warning else ()
-    faster = f", faster: the share of them faster than {_threshold_text(options)}"
+    faster = f", faster: the share of them faster than {threshold_text(options)}"
     legend = (
         "genotypes, outcomes: how many distinct genotypes and distinct outcomes (every "
         "measure equal) the robots are",
@@ -144,7 +144,8 @@ def _group_table(
     return Table(name, title, frame, welch, notes, summary, comparison, legend)
 
 
-def _threshold_text(options: TableOptions) -> str:
+def threshold_text(options: TableOptions) -> str:
+    """The threshold as a title says it: cm/s, and where it came from."""
     basis = f" ({options.threshold_basis})" if options.threshold_basis else ""
     return f"{options.threshold:.4g} cm/s{basis}"
 
@@ -154,7 +155,7 @@ def speed_threshold_table(data: AnalysisData, options: TableOptions) -> Table:
     pair = require_pair(data, "table speed-threshold")
     final = final_generation(data, options.generation)
     fast = final[final["speed"] > options.threshold]
-    title = f"Joints of final-generation robots faster than {_threshold_text(options)}"
+    title = f"Joints of final-generation robots faster than {threshold_text(options)}"
     table = _group_table("speed-threshold", title, data, (final, fast), "joints", options)
     return _with_notes(table, empty_threshold_notes(final, fast, pair, options.threshold))
 
@@ -201,17 +202,25 @@ def lineage_table(data: AnalysisData, options: TableOptions) -> Table:
     return Table("lineage", title, frame, notes=notes)
 
 
+def findings_table(data: AnalysisData, options: TableOptions) -> Table:
+    """Each of the paper's findings tested on the repetitions (see analysis.findings)."""
+    from revolt.analysis.findings import findings_table as build  # builds on this module
+
+    return build(data, options)
+
+
 TableFunction = Callable[[AnalysisData, TableOptions], Table]
 
 TABLES: Mapping[str, TableFunction] = {
     "speed-threshold": speed_threshold_table,
     "joints": joints_table,
+    "findings": findings_table,
     "summary": summary_table,
     "lineage": lineage_table,
 }
 #: The tables made from one generation (the final one, or ``TableOptions.generation``);
 #: ``summary`` has a row for every generation.
-GENERATION_TABLES = ("speed-threshold", "joints")
+GENERATION_TABLES = ("speed-threshold", "joints", "findings")
 
 
 def make_table(name: str, data: AnalysisData, options: TableOptions | None = None) -> Table:

@@ -1,0 +1,135 @@
+"""The paper's findings as comparisons of repetitions: one row per finding, one test each.
+
+Each finding (the battery experiment is slower, its spread wider, it keeps its charge, its
+robots have fewer joints and are steadier, few robots pass the threshold, bodies converge)
+becomes a value per repetition of the final generation's valid robots, compared between
+the two experiments by the repetition-level rank test; the paper's robot-level Welch test
+stands beside it where the finding is about a measure of robots.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+
+from revolt.analysis.data import AnalysisData, final_generation, require_pair
+from revolt.analysis.repetitions import (
+    RepetitionComparison,
+    clone_warning,
+    compare_repetitions,
+    identities,
+    pairing,
+)
+from revolt.analysis.stats import welch_test
+from revolt.analysis.tables import Table, TableOptions, threshold_text
+from revolt.measures import valid_mask
+
+#: (per-repetition column, what it measures, the robots' measure behind it or None).
+FINDINGS = (
+    ("speed", "median speed (cm/s)", "speed"),
+    ("speed_iqr", "spread of speed: IQR (cm/s)", None),
+    ("faster", "share faster than the threshold", None),
+    ("charge", "median remaining charge (J)", "remaining_charge"),
+    ("joints", "median joints", "joints"),
+    ("balance", "median balance", "balance"),
+    ("bodies", "distinct bodies", None),
+)
+
+SHORT_NAMES = {"Wilcoxon signed-rank": "Wilcoxon", "Mann-Whitney U": "Mann-Whitney"}
+
+
+def per_repetition_findings(keyed: pd.DataFrame, threshold: float) -> pd.DataFrame:
+    """One row per experiment and repetition of valid final robots (with ``body`` keys):
+    the medians of speed, remaining charge, joints and balance, the IQR of speed, the
+    share faster than ``threshold`` and the number of distinct bodies."""
+    rows = []
+    for (experiment, _), robots in keyed.groupby(["experiment", "repetition"]):
+        speed = robots["speed"].astype(float)
+        rows.append(
+            {
+                "experiment": experiment,
+                "repetition": int(robots["repetition"].iloc[0]),
+                "robots": len(robots),
+                "speed": float(speed.median()),
+                "speed_iqr": float(speed.quantile(0.75) - speed.quantile(0.25)),
+                "faster": float((speed > threshold).mean()),
+                "charge": float(robots["remaining_charge"].astype(float).median()),
+                "joints": float(robots["joints"].astype(float).median()),
+                "balance": float(robots["balance"].astype(float).median()),
+                "bodies": int(robots["body"].nunique()),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def findings_table(data: AnalysisData, options: TableOptions) -> Table:
+    """Each finding of the paper, tested on the repetitions of the final generation."""
+    pair = require_pair(data, "table findings")
+    final = final_generation(data, options.generation)
+    valid = final[valid_mask(final)]
+    keyed = identities(data, valid)
+    summary = per_repetition_findings(keyed, options.threshold)
+    paired = pairing(data, pair)
+    rows = []
+    for column, what, measure in FINDINGS:
+        comparison = compare_repetitions(summary, column, pair, paired, options.seed)
+        rows.append(_finding_row(what, column, summary, comparison, keyed, measure))
+    frame = pd.DataFrame(rows)
+    a, b = pair
+    legend = (
+        f"{a}, {b}: the value of each repetition; test: on those values, {paired[1]}; "
+        f"least_p: the smallest p so few repetitions can give; a12: the chance that a "
+        f"repetition of {a} has the higher value; difference: {a} - {b}, the mean over "
+        f"repetitions, with its 95% bootstrap CI (seed {options.seed}); robot_welch_p: the "
+        "paper's robot-level Welch test on the robots' measure",
+        "Per repetition, of its valid final robots: speed, charge, joints, balance: medians; "
+        f"speed_iqr: 3rd - 1st quartile of speed; faster: the share faster than "
+        f"{threshold_text(options)}; bodies: distinct bodies",
+    )
+    warning = clone_warning(keyed, pair)
+    notes = (f"warning: {warning}",) if warning else ()
+    title = "The paper's findings, tested on repetitions (final generation)"
+    return Table("findings", title, frame, notes=notes, repetitions=summary, legend=legend)
+
+
+def _finding_row(
+    what: str,
+    column: str,
+    summary: pd.DataFrame,
+    comparison: RepetitionComparison,
+    keyed: pd.DataFrame,
+    measure: str | None,
+) -> dict[str, object]:
+    row: dict[str, object] = {"finding": what}
+    for name in comparison.pair:
+        values = summary.loc[summary["experiment"] == name, column].dropna()
+        row[name] = ", ".join(f"{v:.3g}" for v in values) or "-"
+    test = comparison.test
+    if test is None:
+        row["test"] = f"not computed: {comparison.missing}"
+        row.update(dict.fromkeys(("p", "least_p", "a12", "difference"), math.nan))
+        row.update(dict.fromkeys(("ci_low", "ci_high"), math.nan))
+    else:
+        row["test"] = f"{SHORT_NAMES.get(test.test, test.test)} ({test.method})"
+        low, high = test.ci if test.ci is not None else (math.nan, math.nan)
+        row.update(
+            p=test.p,
+            least_p=test.smallest_p,
+            a12=test.a12,
+            difference=test.difference,
+            ci_low=low,
+            ci_high=high,
+        )
+    row["robot_welch_p"] = _welch_p(keyed, comparison.pair, measure)
+    return row
+
+
+def _welch_p(keyed: pd.DataFrame, pair: tuple[str, str], measure: str | None) -> float:
+    if measure is None:
+        return math.nan
+    groups = [
+        keyed.loc[keyed["experiment"] == name, measure].astype(float).dropna().tolist()
+        for name in pair
+    ]
+    return float(welch_test(groups[0], groups[1], pair).p)
