@@ -78,7 +78,7 @@ def _store(
     battery_seed: int | None = None,
     paired: bool = True,
 ) -> Path:
-    with open_store(path) as store:
+    with open_store(path, create=True) as store:
         for name, repetitions in POPULATIONS.items():
             config = tiny_config(name)
             evolution = dataclasses.replace(config.evolution, paired=paired)
