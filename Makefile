@@ -3,19 +3,30 @@
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+# Two installs: the runtime (what `make run` needs) and everything (tests, lint, bench:
+# every optional feature, since the suite tests them all).
+RUN_STAMP := $(VENV)/.installed-run
 STAMP := $(VENV)/.installed
+TEST_EXTRAS := dev,ray,parquet,postgres,mujoco
 # Exact versions of every dependency: bit-identical replays and the golden file depend on them.
+# Pins of packages an install does not ask for (an extra left out) install nothing.
 LOCK := constraints.txt
 DB ?= results.db
 OUT ?= figures
 
-.PHONY: install test lint run bench clean lock
+.PHONY: install install-run test lint run bench clean lock
 
-$(STAMP): pyproject.toml $(LOCK)
+$(VENV)/bin/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip >/dev/null
-	$(BIN)/pip install -q -c $(LOCK) -e '.[dev]'
-	touch $(STAMP)
+
+$(RUN_STAMP): pyproject.toml $(LOCK) | $(VENV)/bin/python
+	$(BIN)/pip install -q -c $(LOCK) -e .
+	touch $(RUN_STAMP)
+
+$(STAMP): pyproject.toml $(LOCK) | $(VENV)/bin/python
+	$(BIN)/pip install -q -c $(LOCK) -e '.[$(TEST_EXTRAS)]'
+	touch $(STAMP) $(RUN_STAMP)
 
 # Refresh the lock: the newest versions pyproject.toml allows, installed into a scratch
 # environment and written to $(LOCK). Re-record the golden file after it (README).
@@ -23,12 +34,14 @@ lock:
 	rm -rf .venv-lock
 	$(PY) -m venv .venv-lock
 	.venv-lock/bin/pip install --upgrade pip >/dev/null
-	.venv-lock/bin/pip install -q -e '.[dev]'
+	.venv-lock/bin/pip install -q -e '.[$(TEST_EXTRAS)]'
 	{ sed -n '1,2p' $(LOCK); .venv-lock/bin/pip freeze --exclude-editable | grep -v '^-e'; } > $(LOCK).new
 	mv $(LOCK).new $(LOCK)
 	rm -rf .venv-lock
 
 install: $(STAMP)
+
+install-run: $(RUN_STAMP)
 
 # Two processes (pytest-xdist), a test module to each at a time: the shared fixtures
 # (the tiny evolution, the Ray cluster) are made once per process.
@@ -40,7 +53,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check revolt tests scripts
 	$(BIN)/mypy
 
-run: $(STAMP)
+run: $(RUN_STAMP)
 	$(BIN)/revolt evolve --config experiments.toml --profile quick --db $(DB) --resume
 	$(BIN)/revolt analyze --db $(DB) --all --out $(OUT)
 

@@ -10,6 +10,7 @@ cleanly with one line and exit code 143 (130 for Ctrl-C).
 
 from __future__ import annotations
 
+import importlib
 import signal
 import sys
 import threading
@@ -32,8 +33,83 @@ class _UsageFailure(click.ClickException):
     exit_code = 2
 
 
+#: Every command: its module under ``revolt.cli``, the command object's name there, and
+#: the line ``revolt --help`` shows before the module is loaded (tests/test_cli_help.py
+#: checks that it is the command's own first docstring line).
+_LAZY_COMMANDS = {
+    "analyze": (
+        "analyze",
+        "analyze",
+        "Make the paper's figures and tables from a results database.",
+    ),
+    "calibrate": (
+        "calibrate",
+        "calibrate_command",
+        "Measure the energy maximum-size robots use in a full run without a battery limit.",
+    ),
+    "evolve": ("evolve", "evolve", "Evolve robots for every selected experiment and repetition."),
+    "export": (
+        "export",
+        "export",
+        "Export the robots, the populations or the generations, as CSV or Parquet.",
+    ),
+    "regress": (
+        "regress",
+        "regress",
+        "Run a small fixed-seed evolution and compare it with a golden file.",
+    ),
+    "replay": (
+        "replay",
+        "replay",
+        "Re-simulate a stored robot and check that it reproduces its stored measures.",
+    ),
+    "runs": (
+        "runs",
+        "runs",
+        "List the experiments and runs in a database, with status and progress.",
+    ),
+    "sample": ("sample", "sample", "Develop a random robot and print its descriptors."),
+}
+
+
 class RevoltGroup(click.Group):
-    """A Click group that maps library errors onto Click's one-line error output."""
+    """A Click group that maps library errors onto Click's one-line error output, and
+    loads each command's module only when that command is used."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # Each command's module is imported only when the command runs or shows its help:
+        # `revolt --help` and `--version` start without pandas, SciPy, matplotlib or
+        # SQLAlchemy. name -> (module, attribute, short help) of commands not loaded yet.
+        self.lazy = {
+            name: (f"revolt.cli.{module}", attribute, short_help)
+            for name, (module, attribute, short_help) in _LAZY_COMMANDS.items()
+        }
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted({*self.commands, *self.lazy})
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name not in self.commands and cmd_name in self.lazy:
+            module, attribute, _ = self.lazy[cmd_name]
+            command = getattr(importlib.import_module(module), attribute)
+            self.add_command(command, cmd_name)
+        return self.commands.get(cmd_name)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The command list, from the registry's lines for commands not loaded yet."""
+        names = self.list_commands(ctx)
+        if not names:
+            return
+        limit = formatter.width - 6 - max(len(name) for name in names)
+        rows = []
+        for name in names:
+            if name in self.commands:
+                rows.append((name, self.commands[name].get_short_help_str(limit)))
+            else:
+                rows.append((name, _shortened(self.lazy[name][2], limit)))
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
 
     def invoke(self, ctx: click.Context) -> Any:
         try:
@@ -65,6 +141,11 @@ def sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+def _shortened(text: str, limit: int) -> str:
+    """``text`` cut to ``limit`` characters, exactly as Click shortens a command's help."""
+    return click.Command("placeholder", help=text).get_short_help_str(limit)
+
+
 def _terminate(_signum: int, _frame: FrameType | None) -> None:
     # A second SIGTERM must not cut short the clean-up the first one started.
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
@@ -78,38 +159,6 @@ def cli() -> None:
 
     Example: revolt evolve --config experiments.toml --profile quick
     """
-
-
-def _register() -> None:
-    # Each command owns its module; importing them here keeps the group the only registry.
-    from revolt.cli import calibrate, evolve, sample
-
-    cli.add_command(sample.sample)
-    cli.add_command(evolve.evolve)
-    cli.add_command(calibrate.calibrate_command, name="calibrate")
-
-    from revolt.cli import runs
-
-    cli.add_command(runs.runs)
-
-    from revolt.cli import export
-
-    cli.add_command(export.export)
-
-    from revolt.cli import analyze
-
-    cli.add_command(analyze.analyze)
-
-    from revolt.cli import replay
-
-    cli.add_command(replay.replay)
-
-    from revolt.cli import regress
-
-    cli.add_command(regress.regress)
-
-
-_register()
 
 
 def main() -> None:
