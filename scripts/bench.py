@@ -29,6 +29,7 @@ import dataclasses
 import json
 import os
 import resource
+import subprocess
 import sys
 import tempfile
 import time
@@ -405,7 +406,44 @@ def peer_part(args: argparse.Namespace) -> dict[str, Any]:
     return {**result, "foreign_cpus_peer": round(load.cpus, 2)}
 
 
+def _revolt_command() -> list[str]:
+    """The console script a user runs, or ``python -m revolt`` where it is not installed."""
+    script = Path(sys.executable).with_name("revolt")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "revolt"]
+
+
+def _timed_start(args: list[str]) -> tuple[float, float]:
+    """Wall and CPU seconds (the child's user + system) of one run of ``revolt ARGS``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    started = time.perf_counter()
+    subprocess.run([*_revolt_command(), *args], check=True, capture_output=True)
+    wall = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def startup_part(args: argparse.Namespace) -> dict[str, Any]:
+    """How long ``revolt --help`` and ``revolt --version`` take to start, in fresh
+    processes: the least of ``max(5, --repeats)`` runs each (target: under 0.5 s)."""
+    result: dict[str, Any] = {}
+    for flag in ("--help", "--version"):
+        load = os.getloadavg()[0]
+        runs = [_timed_start([flag]) for _ in range(max(5, args.repeats))]
+        wall, cpu = min(w for w, _ in runs), min(c for _, c in runs)
+        print(
+            f"startup  revolt {flag}: {wall:.3f} s wall, {cpu:.3f} CPU s "
+            f"(least of {len(runs)}; load average {load:.2f})",
+            file=sys.stderr,
+        )
+        name = flag.lstrip("-")
+        result[f"startup_{name}_s"] = round(wall, 3)
+        result[f"startup_{name}_cpu_s"] = round(cpu, 3)
+    return result
+
+
 PARTS = {
+    "startup": startup_part,
     "overhead": overhead_part,
     "pool": pool_part,
     "memory": memory_part,
@@ -426,7 +464,7 @@ def main() -> None:
     parser.add_argument("--memory-evals", type=int, default=2000, help="evaluations watched")
     parser.add_argument(
         "--parts",
-        default="overhead,pool,memory,evolved,engines,peer",
+        default="startup,overhead,pool,memory,evolved,engines,peer",
         help="comma-separated parts to run",
     )
     parser.add_argument(

@@ -49,7 +49,9 @@ def test_bench_runs_every_default_part_and_prints_its_json(tmp_path: Path) -> No
     assert result["pool_speedup"] > 0.0
     assert result["mujoco_cpu_s_per_eval"] > 0.0
     assert "peer" in result or "peer_skipped" in result
-    for line in ("small", "snake", "largest", "pool", "memory", "evolved", "engines", "peer"):
+    assert result["startup_help_s"] > 0.0 and result["startup_version_cpu_s"] > 0.0
+    parts = ("startup", "small", "snake", "largest", "pool", "memory", "evolved", "engines")
+    for line in (*parts, "peer"):
         assert any(row.startswith(line) for row in done.stderr.splitlines()), line
 
 
