@@ -19,7 +19,7 @@ from revolt.config import ExperimentConfig
 from revolt.errors import ConfigError, RevoltError
 from revolt.executors import EvalTask, Executor, evaluate_tasks
 from revolt.genotype import Genotype, random_genotype, to_json
-from revolt.sim.engine import refused
+from revolt.sim.job import refused
 
 PAPER_RATIO = 10.0 / 12.0  # the paper's capacity over the mean use of a maximum-size robot
 UNLIMITED = 1e6  # J: far more than any robot can use in a run, so no run ends early

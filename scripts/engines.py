@@ -240,7 +240,7 @@ def main() -> None:
     robots = [(n, g, False) for n, g in random_robots(configs["pybullet"], args.random, args.seed)]
     robots += [(n, g, True) for n, g in (evolved_robots(args.db) if args.db else [])]
     robots += benchmark_set(args.set) if args.set else []
-    warm_up()  # PyBullet is loaded now, without its banner, before bench imports it
+    warm_up(ENGINES)  # PyBullet is loaded now, without its banner, before bench imports it
     from bench import ForeignLoad  # scripts/bench.py, beside this script
 
     used = {e: configs[e].simulation for e in ENGINES}

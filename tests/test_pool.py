@@ -6,6 +6,7 @@ import math
 import os
 import signal
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -14,9 +15,9 @@ import pytest
 from revolt.body import BodySettings, descriptors
 from revolt.brain import Brain
 from revolt.errors import ConfigError
-from revolt.executors import EvalTask, EvaluationPool, OnResult, evaluate_tasks, simulate_job
+from revolt.executors import EvalTask, EvaluationPool, OnResult, evaluate_tasks
 from revolt.genotype import GenotypeSettings, random_genotype, to_json
-from revolt.sim import Job, Measures, SimSettings
+from revolt.sim import Job, Measures, SimSettings, simulate
 
 SETTINGS = SimSettings(duration=1.0)
 LIMITS = BodySettings()
@@ -44,7 +45,11 @@ def run(pool: EvaluationPool, jobs: list[Job], on_result: OnResult | None = None
 
 
 # Injected worker functions: module-level so that spawned workers can unpickle them.
-def crashing(job: Job) -> Measures:
+def crashing(jobs: Sequence[Job]) -> list[Measures]:
+    return [crashing_one(job) for job in jobs]
+
+
+def crashing_one(job: Job) -> Measures:
     if job.urdf == "crash":
         os._exit(3)
     if job.urdf.startswith("crash-once:"):
@@ -52,26 +57,34 @@ def crashing(job: Job) -> Measures:
         if not flag.exists():
             flag.write_text("crashed")
             os._exit(4)
-        return simulate_job(task(1))
-    return simulate_job(job)
+        return simulate(task(1))
+    return simulate(job)
 
 
-def hanging(job: Job) -> Measures:
+def hanging(jobs: Sequence[Job]) -> list[Measures]:
+    return [hanging_one(job) for job in jobs]
+
+
+def hanging_one(job: Job) -> Measures:
     if job.urdf == "hang":
         time.sleep(3600)
-    return simulate_job(job)
+    return simulate(job)
 
 
-def raising(job: Job) -> Measures:
+def raising(jobs: Sequence[Job]) -> list[Measures]:
+    return [raising_one(job) for job in jobs]
+
+
+def raising_one(job: Job) -> Measures:
     if job.urdf == "raise":
         raise ValueError("no such robot")
-    return simulate_job(job)
+    return simulate(job)
 
 
 @pytest.fixture(scope="module")
 def expected() -> dict[int, Measures]:
     """Measures of a few robots computed in this process (no worker)."""
-    return {seed: simulate_job(task(seed)) for seed in (1, 2, 3, 4)}
+    return {seed: simulate(task(seed)) for seed in (1, 2, 3, 4)}
 
 
 def test_results_are_identical_across_processes_and_orders(
@@ -200,7 +213,11 @@ def test_bad_pool_settings_name_the_field(workers: int, timeout: float | None, k
     assert info.value.key == key
 
 
-def always_crashing(job: Job) -> Measures:
+def always_crashing(jobs: Sequence[Job]) -> list[Measures]:
+    return [always_crashing_one(job) for job in jobs]
+
+
+def always_crashing_one(job: Job) -> Measures:
     os._exit(5)
 
 

@@ -10,7 +10,7 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -22,10 +22,10 @@ from revolt.body import BodySettings
 from revolt.brain import Brain
 from revolt.cli import cli
 from revolt.errors import ConfigError, UsageError
-from revolt.executors import EvalTask, ExecutorSettings, simulate_job
+from revolt.executors import EvalTask, ExecutorSettings
 from revolt.executors.ray_cluster import RayExecutor
 from revolt.genotype import GenotypeSettings, random_genotype, to_json
-from revolt.sim import Job, Measures, SimSettings
+from revolt.sim import Job, Measures, SimSettings, simulate
 from revolt.store import open_store
 
 ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'revolt[ray]')")
@@ -59,7 +59,11 @@ def marked(marker: str) -> Job:
     return Job(marker, Brain(), SETTINGS)
 
 
-def misbehaving(job: Job) -> Measures:
+def misbehaving(jobs: Sequence[Job]) -> list[Measures]:
+    return [misbehaving_one(job) for job in jobs]
+
+
+def misbehaving_one(job: Job) -> Measures:
     """Simulates real robots; hangs, kills its worker or raises on marked jobs."""
     if job.urdf == "hang":
         time.sleep(3600)
@@ -67,7 +71,7 @@ def misbehaving(job: Job) -> Measures:
         os._exit(3)
     if job.urdf == "raise":
         raise ValueError("no such robot")
-    return simulate_job(job)
+    return simulate(job)
 
 
 def evolve(db: Path, *extra: str) -> None:
@@ -120,7 +124,7 @@ def test_results_come_back_in_input_order(ray_cluster: None) -> None:
     tasks = [task(seed) for seed in (5, 6, 7, 8, 9)]
     with RayExecutor(ExecutorSettings(kind="ray", workers=2)) as executor:
         got = [answer.measures for answer in executor.map(tasks)]
-    assert got == [simulate_job(t) for t in tasks]
+    assert got == [simulate(t) for t in tasks]
     assert ray.is_initialized()  # a cluster the executor joined is left running
 
 
@@ -136,8 +140,8 @@ def test_hang_crash_and_error_become_failed_measures(ray_cluster: None) -> None:
         answers = executor.map(tasks, on_result=lambda index, _m: finished.append(index))
     got = [answer.measures for answer in answers]
     assert sorted(finished) == list(range(len(tasks)))
-    assert got[0] == simulate_job(tasks[0]), got[0].failure
-    assert got[4] == simulate_job(tasks[4]), got[4].failure
+    assert got[0] == simulate(tasks[0]), got[0].failure
+    assert got[4] == simulate(tasks[4]), got[4].failure
     hang, crash, error = got[1], got[2], got[3]
     assert not hang.valid and hang.failure == "timed out after 8 s, retried 1x"
     assert not crash.valid and crash.failure is not None

@@ -27,6 +27,7 @@ from revolt.replay import (
     prepare,
     same_value,
 )
+from revolt.sim.engine import viewer
 from revolt.store import BEST_BY
 
 #: The settings these options set, for error messages that name the option.
@@ -150,10 +151,13 @@ def replay(
 
 
 def _viewer(prepared: PreparedReplay) -> ReplayRecorder:
-    """A PyBullet window mirroring the run (only PyBullet has one)."""
-    from revolt.sim.pybullet_viewer import BulletViewer
-
-    return BulletViewer(prepared.job.urdf, prepared.job.settings)
+    """A window mirroring the run: its engine's viewer, or another engine's (a viewer is
+    fed the core pose and joint angles, so it mirrors a run of any engine)."""
+    opener = viewer(prepared.job.settings.engine)
+    if opener is None:
+        raise UsageError("--gui: no installed engine has a viewer")
+    recorder: ReplayRecorder = opener(prepared.job.urdf, prepared.job.settings)
+    return recorder
 
 
 def _targets(

@@ -23,7 +23,7 @@ from revolt.executors.task import (
     Simulated,
     evaluate_tasks,
     run_safely,
-    simulate_job,
+    simulate_jobs,
     task_failed,
 )
 
@@ -42,7 +42,7 @@ __all__ = [
     "evaluate_tasks",
     "open_executor",
     "run_safely",
-    "simulate_job",
+    "simulate_jobs",
     "task_failed",
 ]
 

@@ -1,10 +1,12 @@
 """Simulate batches of robots on worker processes that survive crashes and hangs.
 
-Each worker is a spawned process with its own engine clients, fed one job at a time
-(chunksize 1, so a slow robot never holds others back) over a pipe. A worker that dies
-(segfault, ``os._exit``) or runs past ``timeout`` seconds on one job is killed and
-replaced; its job is retried once and then recorded as failed measures (``valid``
-False, the reason in ``failure``), so a batch always completes.
+Each worker is a spawned process with its own engine clients, fed one batch at a time
+over a pipe: as many jobs as their engine takes at once (one for PyBullet and MuJoCo, so
+a slow robot never holds others back). A worker opens an engine when its first job for
+that engine arrives, and only that one. A worker that dies (segfault, ``os._exit``) or
+runs past ``timeout`` seconds per job of its batch is killed and replaced; its jobs are
+retried once and then recorded as failed measures (``valid`` False, the reason in
+``failure``), so a batch always completes.
 
 ``workers=0`` evaluates in the calling process: handy for debugging and profiling, but a
 crash then takes the caller down and ``timeout`` is not enforced.
@@ -13,6 +15,7 @@ crash then takes the caller down and ``timeout`` is not enforced.
 from __future__ import annotations
 
 import contextlib
+import math
 import multiprocessing as mp
 import os
 import signal
@@ -30,38 +33,51 @@ from revolt.executors.task import (
     OnResult,
     Simulated,
     run_safely,
-    simulate_job,
+    simulate_jobs,
 )
 from revolt.sim import Job, warm_up
-from revolt.sim.engine import remove_scratch
+from revolt.sim.registry import remove_scratch
 
-__all__ = ["READY", "EvaluationPool"]
+__all__ = ["READY", "WARM", "EvaluationPool"]
 
 #: What a worker sends once it can take jobs.
 READY = "ready"
+#: What a worker sends once it has opened the engines of the batch it was given.
+WARM = "warm"
 
 
 def _worker_main(conn: Connection, evaluate_fn: EvaluateFn) -> None:
-    """A worker's loop: receive ``(index, job)``, send back ``(index, answer)``.
+    """A worker's loop: receive ``(indices, jobs)``, send back ``(indices, answers)``.
 
-    It first opens its engines and says it is ready, so that neither start-up nor the
-    clients' creation counts against the first evaluation's timeout. A parent that is
-    gone ends the worker quietly: at once if it dies, or at the next message.
+    It says it is ready once started, and before simulating a batch of an engine it has
+    not used yet it opens that engine and says so (``WARM``, or ``(WARM, error)`` if the
+    engine cannot start), so that neither start-up nor the engine's imports count
+    against the batch's timeout. A parent that is gone ends the worker quietly: at once
+    if it dies, or at the next message.
     """
     # Ctrl-C and SIGTERM may reach the whole process group; the parent alone decides what
     # stops (it kills its workers itself).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     _exit_with_parent()
-    warm_up()
+    opened: set[str] = set()
     try:
         conn.send(READY)
         while True:
             message = conn.recv()
             if message is None:
                 return
-            index, job = message
-            conn.send((index, run_safely(evaluate_fn, job)))
+            indices, jobs = message
+            engines = {job.settings.engine for job in jobs} - opened
+            if engines:
+                try:
+                    warm_up(sorted(engines))
+                except RevoltError as exc:
+                    conn.send((WARM, str(exc)))
+                    return
+                opened |= engines
+                conn.send(WARM)
+            conn.send((indices, run_safely(evaluate_fn, jobs)))
     except (EOFError, OSError):  # BrokenPipeError, ConnectionResetError: the parent is gone
         return
 
@@ -85,7 +101,7 @@ def _exit_with_parent() -> None:
 
 
 class _Worker:
-    """A worker process, its end of the pipe and the job it is running, if any."""
+    """A worker process, its end of the pipe and the batch it is running, if any."""
 
     def __init__(self, context: Any, evaluate_fn: EvaluateFn) -> None:
         self.conn, child = mp.Pipe(duplex=True)
@@ -95,13 +111,13 @@ class _Worker:
         self.process.start()
         child.close()  # so the parent sees EOF when the worker dies
         self.ready = False
-        self.task: int | None = None
+        self.task: list[int] | None = None
         self.started = 0.0
 
-    def send(self, index: int, job: Job) -> None:
-        self.task = index
+    def send(self, indices: list[int], jobs: list[Job]) -> None:
+        self.task = indices
         self.started = time.monotonic()
-        self.conn.send((index, job))
+        self.conn.send((indices, jobs))
 
     def stop(self) -> None:
         """Ask the worker to leave; kill it if it does not within a second."""
@@ -124,16 +140,17 @@ class _Worker:
 class EvaluationPool:
     """Simulate batches of jobs on ``workers`` processes; a context manager.
 
-    ``timeout`` (s, or None for no limit) bounds one evaluation's wall time.
-    ``evaluate_fn`` is what a worker runs on a job; it must be a module-level function
-    (it is pickled to the workers). Results come back in input order.
+    ``timeout`` (s, or None for no limit) bounds one evaluation's wall time (a batch
+    gets ``timeout`` per job). ``evaluate_fn`` is what a worker runs on a batch; it must
+    be a module-level function (it is pickled to the workers). Results come back in
+    input order.
     """
 
     def __init__(
         self,
         workers: int,
         timeout: float | None = None,
-        evaluate_fn: EvaluateFn = simulate_job,
+        evaluate_fn: EvaluateFn = simulate_jobs,
     ) -> None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
             raise ConfigError("workers", f"must be an integer >= 0 (got {workers!r})")
@@ -188,8 +205,8 @@ class EvaluationPool:
         ledger = Ledger(jobs, on_result, costs)
         if self.workers == 0:
             while ledger.pending:
-                index = ledger.take()
-                ledger.finish(index, run_safely(self.evaluate_fn, ledger.jobs[index]))
+                indices = ledger.take()
+                ledger.finish_all(indices, run_safely(self.evaluate_fn, ledger.batch(indices)))
             return ledger.answers()
         self._start()
         return _Batch(self, ledger).run()
@@ -221,22 +238,26 @@ class _Batch:
         ledger = self.ledger
         for worker in list(self.pool._pool):
             if worker.ready and worker.task is None and ledger.pending:
-                index = ledger.take()
+                indices = ledger.take()
                 try:
-                    worker.send(index, ledger.jobs[index])
+                    worker.send(indices, ledger.batch(indices))
                 except OSError:  # BrokenPipeError, ConnectionResetError
-                    # It died while idle: the job never ran, so it goes back to the queue
-                    # without using up its retry, and a fresh worker takes the place.
-                    ledger.give_back(index)
+                    # It died while idle: the jobs never ran, so they go back to the queue
+                    # without using up their retry, and a fresh worker takes the place.
+                    ledger.give_back(indices)
                     self._replace(worker)
 
     def _wait(self) -> float | None:
-        """Seconds until the earliest running evaluation times out."""
-        timeout = self.pool.timeout
-        running = [w.started for w in self.pool._pool if w.task is not None]
-        if timeout is None or not running:
+        """Seconds until the earliest running batch times out."""
+        ends = [w.started + self._allowed(w) for w in self.pool._pool if w.task is not None]
+        if self.pool.timeout is None or not ends:
             return None
-        return max(0.0, min(running) + timeout - time.monotonic())
+        return max(0.0, min(ends) - time.monotonic())
+
+    def _allowed(self, worker: _Worker) -> float:
+        """The wall time a worker's batch may take: ``timeout`` per job."""
+        timeout = self.pool.timeout
+        return math.inf if timeout is None else timeout * len(worker.task or ())
 
     def _collect(self, worker: _Worker, ready: list[Any]) -> None:
         """Take a message, or recover from a dead or overdue worker."""
@@ -250,30 +271,35 @@ class _Batch:
             if message == READY:
                 worker.ready = True
                 return
-            index, answer = message
+            if message == WARM:  # the batch's clock starts once its engines are open
+                worker.started = time.monotonic()
+                return
+            if message[0] == WARM:
+                worker.kill()
+                raise RevoltError(message[1])
+            indices, answers = message
             worker.task = None
-            self.ledger.finish(index, answer)
+            self.ledger.finish_all(indices, answers)
         elif worker.process.sentinel in ready or not worker.process.is_alive():
             worker.process.join(timeout=1.0)
             self._lost(worker, f"worker crashed (exit code {worker.process.exitcode})")
         elif self._overdue(worker):
-            self._lost(worker, f"timed out after {self.pool.timeout:g} s")
+            self._lost(worker, f"timed out after {self._allowed(worker):g} s")
 
     def _overdue(self, worker: _Worker) -> bool:
-        timeout = self.pool.timeout
-        if timeout is None or worker.task is None:
+        if worker.task is None:
             return False
-        return time.monotonic() - worker.started >= timeout
+        return time.monotonic() - worker.started >= self._allowed(worker)
 
     def _lost(self, worker: _Worker, reason: str) -> None:
-        """Replace the worker; the ledger retries its job once, then records it as failed."""
-        index = worker.task
-        if index is None:
+        """Replace the worker; the ledger retries its jobs once, then records them as failed."""
+        indices = worker.task
+        if indices is None:
             worker.kill()
             # It died before taking any job: a broken installation, not a robot.
             raise RevoltError(f"an evaluation worker could not start: {reason}")
         self._replace(worker)
-        self.ledger.lost(index, reason)
+        self.ledger.lost(indices, reason)
 
     def _replace(self, worker: _Worker) -> None:
         """Kill ``worker`` and start a fresh one in its place."""

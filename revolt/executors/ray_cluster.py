@@ -2,9 +2,10 @@
 
 :class:`RayExecutor` gives the evolution the same ``map`` as
 :class:`revolt.executors.EvaluationPool`: answers in input order, every job answered. A
-job is a Ray remote function call; Ray reuses its worker processes, so each one keeps
-its own engine clients. Simulation is a pure function of the job, which is why the same
-seed gives the same results here as on the pool.
+batch (as many jobs as their engine takes at once: one for PyBullet) is a Ray remote
+function call; Ray reuses its worker processes, so each one keeps its own engine clients,
+opened for the engines the jobs use and no other. Simulation is a pure function of the
+job, which is why the same seed gives the same results here as on the pool.
 
 At most one task per cluster CPU is in flight, so a task's clock starts when it starts
 running, not when it joins a queue. A task that runs past ``timeout`` is cancelled (its
@@ -32,7 +33,7 @@ from revolt.executors.task import (
     OnResult,
     Simulated,
     run_safely,
-    simulate_job,
+    simulate_jobs,
 )
 from revolt.sim import Job
 
@@ -41,11 +42,11 @@ __all__ = ["RayExecutor"]
 _INSTALL_HINT = "the Ray executor needs ray: pip install 'revolt[ray]'"
 
 
-def _warm_worker() -> int:
-    """Import the simulation and open its engines in a Ray worker process."""
+def _warm_worker(engines: Sequence[str]) -> int:
+    """Import the simulation and open ``engines`` in a Ray worker process."""
     from revolt.sim import warm_up
 
-    warm_up()
+    warm_up(engines)
     return os.getpid()
 
 
@@ -67,7 +68,7 @@ class RayExecutor:
     is and left running. ``evaluate_fn`` must be importable on the workers.
     """
 
-    def __init__(self, settings: ExecutorSettings, evaluate_fn: EvaluateFn = simulate_job) -> None:
+    def __init__(self, settings: ExecutorSettings, evaluate_fn: EvaluateFn = simulate_jobs) -> None:
         if settings.address is None and settings.workers < 1:
             problem = f"at least 1 for the Ray executor (got {settings.workers})"
             raise ConfigError("workers", problem)
@@ -77,6 +78,7 @@ class RayExecutor:
         self._remote: Any = None
         self._warm: Any = None
         self._owns_ray = False
+        self._engines: list[str] = []  # the engines the workers have opened
 
     def __enter__(self) -> RayExecutor:
         self.start()
@@ -107,8 +109,19 @@ class RayExecutor:
         self.warm_workers(self.slots())
 
     def warm_workers(self, count: int) -> None:
-        """Wait until ``count`` workers have started and imported the simulation."""
-        self._ray.get([self._warm.remote() for _ in range(count)])
+        """Wait until ``count`` workers have started and opened the engines used so far."""
+        try:
+            self._ray.get([self._warm.remote(self._engines) for _ in range(count)])
+        except self._ray.exceptions.RayTaskError as exc:
+            cause = exc.cause if isinstance(exc.cause, RevoltError) else exc
+            raise RevoltError(str(cause).strip().splitlines()[-1]) from None
+
+    def _open_engines(self, jobs: Sequence[Job]) -> None:
+        """Open the engines of ``jobs`` on every worker before any of their clocks runs."""
+        new = sorted({job.settings.engine for job in jobs} - set(self._engines))
+        if new:
+            self._engines += new
+            self.warm_workers(self.slots())
 
     def _init(self, ray: Any) -> None:
         address = self.settings.address
@@ -154,6 +167,7 @@ class RayExecutor:
         if not jobs:
             return []
         self.start()
+        self._open_engines(jobs)
         return _RayBatch(self, Ledger(jobs, on_result, costs)).run()
 
 
@@ -165,7 +179,7 @@ class _RayBatch:
         self.ray = executor._ray
         self.slots = executor.slots()
         self.ledger = ledger
-        self.running: dict[Any, tuple[int, float]] = {}  # ref -> (job index, start time)
+        self.running: dict[Any, tuple[list[int], float]] = {}  # ref -> (job indices, start)
         self.workers_lost = 0  # killed or crashed since the last replacement
 
     def run(self) -> list[Simulated]:
@@ -184,35 +198,38 @@ class _RayBatch:
             self._cancel_overdue()
         return ledger.answers()
 
-    def _submit(self, index: int) -> None:
-        job = self.ledger.jobs[index]
-        ref = self.executor._remote.remote(self.executor.evaluate_fn, job)
-        self.running[ref] = (index, time.monotonic())
+    def _submit(self, indices: list[int]) -> None:
+        jobs = self.ledger.batch(indices)
+        ref = self.executor._remote.remote(self.executor.evaluate_fn, jobs)
+        self.running[ref] = (indices, time.monotonic())
+
+    def _allowed(self, indices: list[int]) -> float:
+        """The wall time a batch may take: ``timeout`` per job."""
+        return self.executor.settings.timeout * len(indices)
 
     def _wait(self) -> float | None:
-        """Seconds until the earliest running evaluation times out."""
-        timeout = self.executor.settings.timeout
-        started = min(start for _, start in self.running.values())
-        return max(0.0, started + timeout - time.monotonic())
+        """Seconds until the earliest running batch times out."""
+        ends = [start + self._allowed(ix) for ix, start in self.running.values()]
+        return max(0.0, min(ends) - time.monotonic())
 
     def _collect(self, ref: Any) -> None:
-        index, _ = self.running.pop(ref)
+        indices, _ = self.running.pop(ref)
         try:
-            answer = self.ray.get(ref)
+            answers = self.ray.get(ref)
         except self.ray.exceptions.RayError as exc:
             # The worker died (segfault, os._exit, out of memory) or the node was lost.
             self.workers_lost += 1
-            self.ledger.lost(index, f"worker crashed ({type(exc).__name__})")
+            self.ledger.lost(indices, f"worker crashed ({type(exc).__name__})")
             return
-        self.ledger.finish(index, answer)
+        self.ledger.finish_all(indices, answers)
 
     def _cancel_overdue(self) -> None:
-        timeout = self.executor.settings.timeout
         now = time.monotonic()
-        for ref, (index, started) in list(self.running.items()):
-            if now - started >= timeout:
+        for ref, (indices, started) in list(self.running.items()):
+            allowed = self._allowed(indices)
+            if now - started >= allowed:
                 # force=True kills the worker process: a hung simulation never returns.
                 self.ray.cancel(ref, force=True)
                 del self.running[ref]
                 self.workers_lost += 1
-                self.ledger.lost(index, f"timed out after {timeout:g} s")
+                self.ledger.lost(indices, f"timed out after {allowed:g} s")

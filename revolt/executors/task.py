@@ -4,8 +4,10 @@ Evaluating a genotype has two halves. The driver *develops* it: :class:`EvalTask
 a genotype and the experiment settings that decide its body and brain, and
 :meth:`EvalTask.develop` is the one place where a stored or new genotype becomes a robot
 (evolution, replay, analysis, calibration and ``revolt sample`` all call it). The robot
-becomes a :class:`~revolt.sim.Job`, which the executors hand to their workers; a worker
-*simulates* it and sends back a :class:`Simulated` (measures and CPU seconds).
+becomes a :class:`~revolt.sim.Job`, which the executors hand to their workers in
+batches of its engine's size (:func:`revolt.sim.batch_size`; one job for PyBullet); a
+worker *simulates* a batch and sends back a :class:`Simulated` (measures and CPU seconds)
+for each job.
 
 Failures never escape a batch: a Python exception inside a simulation becomes failed
 measures at once (:func:`run_safely`; exceptions are deterministic, so retrying is
@@ -25,7 +27,7 @@ from revolt.body import BodySettings, Robot, descriptors, develop
 from revolt.executors.cache import PhenotypeCache, job_key
 from revolt.genotype import GenotypeSettings, from_json
 from revolt.measures import Measures
-from revolt.sim import Job, SimSettings, failed, simulate
+from revolt.sim import Job, SimSettings, batch_size, failed, run_jobs
 
 if TYPE_CHECKING:
     from revolt.config import ExperimentConfig
@@ -43,7 +45,7 @@ __all__ = [
     "evaluate_tasks",
     "expected_cost",
     "run_safely",
-    "simulate_job",
+    "simulate_jobs",
     "task_failed",
 ]
 
@@ -120,7 +122,8 @@ class Outcome:
         return self.measures.valid
 
 
-EvaluateFn = Callable[[Job], Measures]
+#: What a worker runs on a batch of jobs: their measures, in order.
+EvaluateFn = Callable[[Sequence[Job]], list[Measures]]
 OnResult = Callable[[int, Simulated], None]
 #: ``progress(done, total, reused)``: robots of a batch answered so far.
 OnProgress = Callable[[int, int, int], None]
@@ -144,9 +147,9 @@ class Executor(Protocol):
         ...
 
 
-def simulate_job(job: Job) -> Measures:
-    """The default work of a worker: simulate the job with its settings' engine."""
-    return simulate(job)
+def simulate_jobs(jobs: Sequence[Job]) -> list[Measures]:
+    """The default work of a worker: simulate a batch, each job on its settings' engine."""
+    return run_jobs(jobs)
 
 
 def task_failed(job: Job, reason: str) -> Simulated:
@@ -154,14 +157,23 @@ def task_failed(job: Job, reason: str) -> Simulated:
     return Simulated(failed(reason, job.settings.capacity))
 
 
-def run_safely(evaluate_fn: EvaluateFn, job: Job) -> Simulated:
-    """Run one job; a Python exception becomes failed measures instead of a crash."""
+def run_safely(evaluate_fn: EvaluateFn, jobs: Sequence[Job]) -> list[Simulated]:
+    """Run a batch; a Python exception becomes failed measures instead of a crash.
+
+    Exceptions are deterministic, so a batch that raises is run again job by job: only
+    the jobs that raise on their own fail. A batch's CPU time is shared out evenly.
+    """
     started = time.process_time()
     try:
-        measures = evaluate_fn(job)
+        measures = evaluate_fn(jobs)
+        if len(measures) != len(jobs):
+            raise RuntimeError(f"{len(measures)} answers for {len(jobs)} jobs")
     except Exception as exc:
-        return task_failed(job, f"error: {type(exc).__name__}: {exc}")
-    return Simulated(measures, time.process_time() - started)
+        if len(jobs) > 1:
+            return [answer for job in jobs for answer in run_safely(evaluate_fn, [job])]
+        return [task_failed(job, f"error: {type(exc).__name__}: {exc}") for job in jobs]
+    share = (time.process_time() - started) / max(1, len(jobs))
+    return [Simulated(m, share) for m in measures]
 
 
 class Ledger:
@@ -193,21 +205,37 @@ class Ledger:
         """Whether every job has its answer."""
         return self.done == len(self.jobs)
 
-    def take(self) -> int:
-        """The next job to run (the caller checks ``pending`` first)."""
-        return self.pending.popleft()
+    def take(self) -> list[int]:
+        """The next batch to send one worker (the caller checks ``pending`` first): the
+        next job and, up to its engine's batch size, the next ones of the same engine."""
+        first = self.pending.popleft()
+        engine = self.jobs[first].settings.engine
+        batch, size = [first], batch_size(engine)
+        kept: list[int] = []
+        while self.pending and len(batch) < size:
+            index = self.pending.popleft()
+            (batch if self.jobs[index].settings.engine == engine else kept).append(index)
+        self.pending.extendleft(reversed(kept))
+        return batch
 
-    def give_back(self, index: int) -> None:
-        """A job that never ran (its worker died while idle): first in line, no retry used."""
-        self.pending.appendleft(index)
+    def batch(self, indices: Sequence[int]) -> list[Job]:
+        """The jobs of a batch :meth:`take` gave."""
+        return [self.jobs[i] for i in indices]
 
-    def lost(self, index: int, reason: str) -> None:
-        """A job whose worker crashed or hung: retry it, or record it as failed."""
-        self.attempts[index] += 1
-        if self.attempts[index] <= RETRIES:
-            self.pending.appendleft(index)
-            return
-        self.finish(index, task_failed(self.jobs[index], f"{reason}, retried {RETRIES}x"))
+    def give_back(self, indices: Sequence[int]) -> None:
+        """Jobs that never ran (their worker died while idle): first in line, no retry used."""
+        self.pending.extendleft(reversed(indices))
+
+    def lost(self, indices: Sequence[int], reason: str) -> None:
+        """Jobs whose worker crashed or hung: retry each, or record it as failed."""
+        retried = []
+        for index in indices:
+            self.attempts[index] += 1
+            if self.attempts[index] <= RETRIES:
+                retried.append(index)
+            else:
+                self.finish(index, task_failed(self.jobs[index], f"{reason}, retried {RETRIES}x"))
+        self.pending.extendleft(reversed(retried))
 
     def finish(self, index: int, result: Simulated) -> None:
         """Record a job's answer."""
@@ -215,6 +243,11 @@ class Ledger:
         self.done += 1
         if self.on_result is not None:
             self.on_result(index, result)
+
+    def finish_all(self, indices: Sequence[int], results: Sequence[Simulated]) -> None:
+        """Record a batch's answers."""
+        for index, result in zip(indices, results, strict=True):
+            self.finish(index, result)
 
     def answers(self) -> list[Simulated]:
         """Every answer, in input order."""

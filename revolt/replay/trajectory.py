@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import csv
-import math
 from collections.abc import Sequence
 from pathlib import Path
 
 from revolt.measures import Measures
 from revolt.replay.files import opened
-from revolt.sim import ControlState, Scene
+from revolt.sim import ControlState, Scene, discharge, euler_angles
 
 __all__ = ["Tally", "TrajectoryRecorder", "euler_angles"]
 
@@ -17,8 +16,8 @@ __all__ = ["Tally", "TrajectoryRecorder", "euler_angles"]
 class Tally:
     """Energy the battery delivered so far, from the per-step energies.
 
-    The battery cannot give more than it holds (the last step of a depleted run is cut),
-    so the tally stops at the capacity, like the stored energy does.
+    The battery's own rule (:func:`revolt.sim.discharge`): it cannot give more than it
+    holds, so the tally stops at the capacity, like the stored energy does.
     """
 
     def __init__(self, capacity: float) -> None:
@@ -30,20 +29,11 @@ class Tally:
 
     @property
     def used(self) -> float:
-        return min(self.capacity, self.drawn)
+        return discharge(self.capacity, self.drawn)[0]
 
     @property
     def charge(self) -> float:
-        return self.capacity - self.used
-
-
-def euler_angles(quaternion: Sequence[float]) -> tuple[float, float, float]:
-    """Roll, pitch and yaw (rad, about x, y and z) of a unit quaternion ``(x, y, z, w)``."""
-    x, y, z, w = quaternion
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
+        return discharge(self.capacity, self.drawn)[1]
 
 
 class TrajectoryRecorder:

@@ -17,7 +17,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
+import numpy as np
+import numpy.typing as npt
+
 from revolt.errors import ConfigError
+
+Array = npt.NDArray[np.float64]
 
 #: One joint state as PyBullet's ``getJointStates`` returns it:
 #: (position, velocity, reaction forces, applied motor torque).
@@ -94,6 +99,30 @@ def update_drain(
     for command, (x, y, z) in zip(commands, reactions, strict=True):
         total += abs(command) * math.hypot(x, y, z)
     return total * period
+
+
+def block_meter(
+    power: str, torques: Array, velocities: Array, v_prev: Array, work: float
+) -> tuple[Array, Array]:
+    """:func:`make_meter`'s sums over a block of steps at once (one row per step).
+
+    Each step's work / dt and the running total after it (starting from ``work``), added
+    in the scalar meter's order (joint by joint, then step by step; a non-positive term
+    adds 0.0, which changes no sum), so that both give the same bits. ``v_prev`` is the
+    joint velocities before the block's first step.
+    """
+    rows = len(torques)
+    if torques.shape[1] == 0:
+        return np.zeros(rows), np.full(rows, work)
+    before = np.vstack([v_prev[None], velocities[:-1]])
+    with np.errstate(all="ignore"):  # a blown-up robot overflows; the checks catch it
+        p = torques * (velocities + before)
+    drawn = np.abs(p) if _mode(power) == "absolute" else np.where(p > 0.0, p, 0.0)
+    total = np.zeros(rows)
+    for k in range(drawn.shape[1]):
+        total += drawn[:, k]
+    total *= 0.5
+    return total, np.add.accumulate(np.concatenate(([work], total)))[1:]
 
 
 def _mode(power: str) -> str:

@@ -1,45 +1,44 @@
-"""The engine interface: robots and settings in, measures out, in order.
+"""The engine interface: batches of jobs in, measures out, in order.
 
-A :class:`Job` is everything that decides a simulated outcome: the robot's URDF, its
-brain and the simulation settings. An engine turns a batch of jobs into measures; the
-worker pool, the Ray executor, the cache and the store only ever see this interface, so
-another physics engine, or a batched one, slots in here without touching them. Engines are
-imported lazily: nothing outside ``revolt.sim`` imports a physics library.
+A :class:`~revolt.sim.job.Job` is everything that decides a simulated outcome. An engine
+turns a batch of jobs into measures (:meth:`Engine.run`); the executors hand it batches
+of its preferred size (:func:`batch_size`: one job per message for PyBullet and MuJoCo,
+more for an engine that simulates many robots at once), and the cache and the store only
+ever see measures. Engines are found through :mod:`revolt.sim.registry` and imported
+lazily: nothing outside ``revolt.sim`` imports a physics library, and a process opens
+only the engines its jobs ask for.
 """
 
 from __future__ import annotations
 
 import functools
+import importlib
 import importlib.metadata
 import importlib.util
 import os
-import shutil
-import tempfile
-import xml.etree.ElementTree as ElementTree
-from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Protocol
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, Protocol
 
-from revolt.body import Robot, to_urdf
-from revolt.brain import Brain
+import revolt
 from revolt.errors import RevoltError
 from revolt.measures import Measures
-from revolt.sim.collisions import first_overlap
-from revolt.sim.measures import failed
+from revolt.sim import registry
+from revolt.sim.job import Job, refused
 from revolt.sim.recording import Recorder
-from revolt.sim.settings import ENGINES, SimSettings
+from revolt.sim.settings import ENGINES
 
 __all__ = [
     "ENGINES",
     "MODEL_VERSION",
     "Engine",
     "Job",
+    "batch_size",
     "engine_version",
     "get_engine",
     "refused",
-    "remove_scratch",
-    "scratch_dir",
+    "run_jobs",
     "simulate",
+    "viewer",
     "warm_up",
 ]
 
@@ -47,26 +46,6 @@ __all__ = [
 #: code gives other measures for the same job, so results cached by an older model are
 #: never reused.
 MODEL_VERSION = "2"
-#: The Python distribution that carries each engine (its version is recorded with results).
-_DISTRIBUTIONS = {"pybullet": "pybullet", "mujoco": "mujoco"}
-
-
-@dataclass(frozen=True)
-class Job:
-    """One robot to simulate: its URDF text, the brain that drives its joints, the settings.
-
-    A pure value (picklable, comparable): the same job gives the same measures on any
-    worker of the same platform.
-    """
-
-    urdf: str
-    brain: Brain
-    settings: SimSettings
-
-    @classmethod
-    def of(cls, robot: Robot, settings: SimSettings) -> Job:
-        """The job of simulating a developed robot."""
-        return cls(to_urdf(robot), robot.brain, settings)
 
 
 class Engine(Protocol):
@@ -75,7 +54,7 @@ class Engine(Protocol):
     name: str
 
     def run(self, jobs: Sequence[Job]) -> list[Measures]:
-        """Simulate each job; measures in input order."""
+        """Simulate a batch of jobs; measures in input order."""
         ...
 
     def run_recorded(self, job: Job, recorder: Recorder) -> Measures:
@@ -88,27 +67,61 @@ class Engine(Protocol):
 
 
 def get_engine(name: str) -> Engine:
-    """The engine called ``name`` (one of :data:`ENGINES`)."""
-    if name == "pybullet":
-        from revolt.sim.pybullet_engine import PYBULLET
+    """The engine called ``name``, imported on first use.
 
-        return PYBULLET
-    if name == "mujoco":
-        if importlib.util.find_spec("mujoco") is None:
-            raise RevoltError("engine 'mujoco' needs MuJoCo: pip install 'revolt[mujoco]'")
-        from revolt.sim.mujoco_engine import MUJOCO
+    An engine whose library is missing, or cannot start in this environment, is a
+    one-line RevoltError naming the engine and the cause.
+    """
+    known = registry.entry(name)
+    if known.requires is not None and importlib.util.find_spec(known.requires) is None:
+        raise RevoltError(f"engine {name!r} needs {known.requires}: {known.install}")
+    try:
+        module = importlib.import_module(known.module)
+    except (ImportError, RuntimeError, OSError) as exc:
+        raise RevoltError(f"engine {name!r} cannot start: {_cause(known, exc)}") from None
+    engine: Engine = getattr(module, known.attribute)
+    return engine
 
-        return MUJOCO
-    raise ValueError(f"unknown engine {name!r}; known: {', '.join(ENGINES)}")
+
+def _cause(known: registry.EngineEntry, exc: BaseException) -> str:
+    """The first line of an engine's start-up error, and the variables that chose how."""
+    text = str(exc).strip()
+    cause = text.splitlines()[0] if text else type(exc).__name__
+    settings = [f"{key}={os.environ[key]!r}" for key in known.environment if key in os.environ]
+    return f"{cause} ({', '.join(settings)})" if settings else cause
+
+
+def batch_size(name: str) -> int:
+    """How many jobs of engine ``name`` an executor hands it at once."""
+    return registry.entry(name).batch_size
 
 
 @functools.cache
 def engine_version(name: str) -> str:
-    """The installed version of an engine's Python package (recorded with results)."""
+    """The installed version of an engine's physics library (recorded with results)."""
+    distribution = registry.entry(name).distribution
+    if distribution is None:
+        return revolt.__version__
     try:
-        return importlib.metadata.version(_DISTRIBUTIONS[name])
+        return importlib.metadata.version(distribution)
     except importlib.metadata.PackageNotFoundError:
         return "not installed"
+
+
+def run_jobs(jobs: Sequence[Job]) -> list[Measures]:
+    """Simulate a batch, each job on its settings' engine, in input order.
+
+    Jobs of one engine go to it together (a batched engine sees the whole batch).
+    """
+    answers: list[Measures | None] = [None] * len(jobs)
+    by_engine: dict[str, list[int]] = {}
+    for index, job in enumerate(jobs):
+        by_engine.setdefault(job.settings.engine, []).append(index)
+    for name, indices in by_engine.items():
+        measured = get_engine(name).run([jobs[i] for i in indices])
+        for index, measures in zip(indices, measured, strict=True):
+            answers[index] = measures
+    return [m for m in answers if m is not None]
 
 
 def simulate(job: Job, recorder: Recorder | None = None) -> Measures:
@@ -119,41 +132,23 @@ def simulate(job: Job, recorder: Recorder | None = None) -> Measures:
     return engine.run_recorded(job, recorder)
 
 
-def warm_up() -> None:
-    """Open every installed engine in this process, so that neither imports nor client
+def warm_up(names: Iterable[str]) -> None:
+    """Open the named engines in this process, so that neither imports nor client
     start-up count against the first evaluation's timeout."""
-    for name in ENGINES:
-        if engine_version(name) != "not installed":
-            get_engine(name).warm_up()
+    for name in names:
+        get_engine(name).warm_up()
 
 
-def refused(job: Job) -> Measures | None:
-    """The failed measures of a body refused at birth, or None if it may be simulated.
-
-    With self-collision on, a body two of whose unhinged parts already overlap is
-    discarded before anything moves, as the original's body analyzer does. Every engine
-    asks this first, so they refuse exactly the same bodies with the same reason.
-    """
-    if not job.settings.self_collision:
-        return None
-    try:
-        overlap = first_overlap(job.urdf)
-    except ElementTree.ParseError as exc:
-        raise RevoltError(f"the robot's URDF is not well-formed XML ({exc})") from None
-    if overlap is None:
-        return None
-    reason = f"body: {overlap[0]} and {overlap[1]} overlap at birth"
-    return failed(reason, job.settings.capacity)
-
-
-def scratch_dir(pid: int) -> str:
-    """The folder where process ``pid`` writes the files its engines load (URDF).
-
-    Named after the process so that whoever kills a worker can remove it.
-    """
-    return os.path.join(tempfile.gettempdir(), f"revolt-sim-{pid}")
-
-
-def remove_scratch(pid: int) -> None:
-    """Remove a process's scratch folder (a killed worker skips its own clean-up)."""
-    shutil.rmtree(scratch_dir(pid), ignore_errors=True)
+def viewer(name: str) -> Callable[..., Any] | None:
+    """The function that opens a window mirroring a run of engine ``name``
+    (``opener(urdf, settings)``): its own viewer, else the first registered engine's that
+    has one and is installed; None if there is none."""
+    own = registry.entry(name)
+    others = [registry.entry(n) for n in registry.names() if n != name]
+    for candidate in (own, *others):
+        if candidate.viewer is None or engine_version(candidate.name) == "not installed":
+            continue
+        module, function = candidate.viewer.split(":")
+        opener: Callable[..., Any] = getattr(importlib.import_module(module), function)
+        return opener
+    return None

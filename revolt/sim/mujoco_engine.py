@@ -23,7 +23,6 @@ scene that shows the state of the step being reported).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -33,18 +32,15 @@ import numpy as np
 import numpy.typing as npt
 from mujoco import rollout
 
-from revolt.brain import Brain
-from revolt.errors import RevoltError
 from revolt.measures import Measures, Pose
-from revolt.sim.battery import update_drain
-from revolt.sim.engine import Job, refused
-from revolt.sim.measures import completed, exploit, failed
+from revolt.sim.battery import block_meter, update_drain
+from revolt.sim.episode import End, Targets, Tilts, Watch, euler_angles, outcome, servo_velocities
+from revolt.sim.job import Job, refused
 from revolt.sim.mujoco_model import Robot, compile_robot
 from revolt.sim.mujoco_scene import MujocoScene, core_pose
 from revolt.sim.recording import ControlState, Recorder
-from revolt.sim.settings import SimSettings
 
-__all__ = ["MUJOCO", "PERIODS_PER_BLOCK", "MujocoEngine", "roll_pitch", "simulate_mujoco"]
+__all__ = ["MUJOCO", "PERIODS_PER_BLOCK", "MujocoEngine", "simulate_mujoco"]
 
 Array = npt.NDArray[np.float64]
 
@@ -102,15 +98,6 @@ def simulate_mujoco(
         episode.close()
 
 
-def roll_pitch(quaternion: Array) -> tuple[float, float]:
-    """Roll (about x) and pitch (about y) in radians of a unit quaternion (w, x, y, z),
-    in the z-y-x convention of PyBullet's ``getEulerFromQuaternion``."""
-    w, x, y, z = (float(v) for v in quaternion)
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    return roll, pitch
-
-
 @dataclass
 class _Block:
     """Control periods simulated in a row, starting at step ``first``.
@@ -130,27 +117,13 @@ class _Block:
     reason: str | None = None
 
 
-@dataclass
-class _End:
-    """How a run ended: steps run, work demanded (J / dt), depletion, exploit reason."""
-
-    steps: int
-    work: float
-    depleted: bool
-    reason: str | None
-
-
 class _Episode:
     """One run's state: the data, the buffers of a block, the battery and the samples."""
 
     def __init__(self, robot: Robot, job: Job, recorder: Recorder | None, stepped: bool) -> None:
         s = job.settings
         self.robot, self.settings, self.recorder, self.stepped = robot, s, recorder, stepped
-        self.targets = job.brain.targets
-        self.table = _target_table(job.brain, s)
-        if self.table is not None and self.table.targets.shape[1] != robot.joints:
-            given = self.table.targets.shape[1]
-            raise RevoltError(f"brain gave {given} targets for {robot.joints} joints")
+        self.targets = Targets(job.brain, s, robot.joints)
         model = robot.model
         self.data = mujoco.MjData(model)
         self.state = np.empty(mujoco.mj_stateSize(model, _STATE))
@@ -182,9 +155,13 @@ class _Episode:
         self.work = 0.0  # J / dt, as PyBullet's loop counts it
         self.power = 0.0  # the last step's work / dt, for the recorder
         self.commanded = True  # whether the last command was finite
-        self.start = self.last_pose = core_pose(robot.centre, robot.start)
-        self.rolls: list[float] = []
-        self.pitches: list[float] = []
+        self.start = core_pose(robot.centre, robot.start)
+        self.watch = Watch(s, self.start)
+        self.tilts = Tilts()
+        # The velocity servos' command: with a shared reference it is the robot's own state
+        # (each tendon's coefficient on the reference), written to its model before each
+        # period is stepped (:meth:`_advance`); a batched model holds one row per robot.
+        self.servo_command = np.zeros(robot.joints)
         self.scene = MujocoScene(robot, job.urdf, s) if recorder is not None else None
 
     def close(self) -> None:
@@ -202,40 +179,32 @@ class _Episode:
             end = self._consume(block)
             first += block.rows
         if end is None:
-            end = _End(s.steps, self.work, False, None)
+            end = End(s.steps, self.work, False, None)
         return self._measures(end)
 
-    def _measures(self, end: _End) -> Measures:
+    def _measures(self, end: End) -> Measures:
+        """The final check, then the measures (``end.work`` is in J / dt here)."""
         s = self.settings
         reason = end.reason
         final = self.state[self.qpos]
         if reason is None:
             reason, pose = self._check(self.state, self.commanded)
             if reason is None:
-                self.last_pose = pose
-        lifetime = end.steps * s.timestep
+                self.watch.last_pose = pose
         if self.scene is not None:
             self.scene.show(final.copy())
-        if reason is not None:
-            return failed(reason, s.capacity, lifetime, self.last_pose)
-        if not self.rolls:
-            self._sample(final)
-        work = end.work * s.timestep
-        tilts = (self.rolls, self.pitches)
-        return completed(s, self.start, self.last_pose, lifetime, work, end.depleted, tilts)
+        done = End(end.steps, end.work * s.timestep, end.depleted, reason)
+        return outcome(s, self.start, self.watch, self.tilts, done, lambda: self._sample(final))
 
     def _check(self, state: Array, commanded: bool) -> tuple[str | None, Pose]:
         """An exploit reason for a state (or None), and the core's pose in it.
 
-        Non-finite velocities anywhere, or a non-finite command (MuJoCo drops a NaN
-        control where PyBullet's state turns NaN), show the physics broke.
+        Non-finite velocities anywhere (their sum is then NaN or infinite), or a command
+        that was not finite, show the physics broke.
         """
-        s = self.settings
         qvel = state[self.qvel].tolist()
-        joint_values = sum(qvel) if commanded else math.nan  # NaN or inf if any one is
         pose = core_pose(self.robot.centre, state[self.qpos])
-        reason = exploit(pose[:3], qvel[:3], joint_values, s.max_core_height, s.max_core_speed)
-        return reason, pose
+        return self.watch.judge(pose, qvel[:3], sum(qvel), commanded), pose
 
     # -- simulating a block ----------------------------------------------------------------
 
@@ -264,25 +233,15 @@ class _Episode:
 
     def _command(self, step: int, row: int, n: int) -> None:
         """Set the servos' command for the period of ``n`` steps starting at ``step``."""
-        s, robot = self.settings, self.robot
-        if self.table is not None:
-            period = step // self.every
-            wanted, self.commanded = self.table.targets[period], bool(self.table.finite[period])
-        else:
-            wanted = np.asarray(self.targets(step * s.timestep), dtype=np.float64)
-            if wanted.shape != (robot.joints,):
-                raise RevoltError(f"brain gave {wanted.size} targets for {robot.joints} joints")
-            self.commanded = bool(np.isfinite(wanted).all())
+        robot = self.robot
+        wanted, self.commanded = self.targets.at(step)
         if robot.servo == "position":
             self.controls[row : row + n] = wanted
             return
-        # The original's servo: a velocity towards the target, held to the next command.
-        top = s.servo_speed
-        error = s.servo_gain * (wanted - self.state[self.angles])
-        command = np.minimum(np.maximum(error, -top), top)
+        command = servo_velocities(wanted, self.state[self.angles], self.settings)
         self.update_commands[row // self.every] = command
         if robot.shared:  # the one reference turns at 1 rad/s, each tendon scaled by its command
-            robot.model.wrap_prm[robot.coefficients] = -command
+            self.servo_command[:] = command
             self.state[self.references] = 1.0
             return
         self.state[self.references] = command
@@ -300,6 +259,8 @@ class _Episode:
             )
             self.views[row, n] = views
         states, sensors, controls = views
+        if self.robot.shared:
+            self.robot.model.wrap_prm[self.robot.coefficients] = -self.servo_command
         if self.stepped or not self._rolled_out(states, sensors, controls, n):
             _step_by_hand(
                 self.robot.model, self.data, self.state, self.warmstart,
@@ -325,7 +286,7 @@ class _Episode:
 
     # -- reading a block -------------------------------------------------------------------
 
-    def _consume(self, block: _Block) -> _End | None:
+    def _consume(self, block: _Block) -> End | None:
         """Meter, checks, samples and recorder over a block; how the run ended, if it did."""
         s = self.settings
         torques, velocities = self._delivered(block.rows)
@@ -338,7 +299,7 @@ class _Episode:
         rows = int(dry[0]) + 1 if dry.size else block.rows
         periods = -(-rows // s.control_every)  # the periods that started before the end
         if periods:
-            self.last_pose = block.poses[periods - 1]
+            self.watch.last_pose = block.poses[periods - 1]
         if self.recorder is not None:
             self._record(block, rows, torques, velocities, drawn, work)
         self._take_samples(block, rows, dry.size > 0)
@@ -351,9 +312,9 @@ class _Episode:
             self.commanded = block.commands[periods - 1]
         steps = block.first + rows
         if dry.size:
-            return _End(steps, self.work, True, None)
+            return End(steps, self.work, True, None)
         if block.reason is not None:
-            return _End(steps, self.work, False, block.reason)
+            return End(steps, self.work, False, block.reason)
         return None
 
     def _delivered(self, rows: int) -> tuple[Array, Array]:
@@ -386,20 +347,8 @@ class _Episode:
         return torques, velocities
 
     def _meter(self, torques: Array, velocities: Array) -> tuple[Array, Array]:
-        """Each step's work / dt and the running total after it, added in a fixed order
-        (joint by joint, then step by step) so that every path gives the same sums."""
-        rows = len(torques)
-        if self.robot.joints == 0:
-            return np.zeros(rows), np.full(rows, self.work)
-        v_prev = np.vstack([self.v_prev[None], velocities[:-1]])
-        with np.errstate(all="ignore"):  # a blown-up robot overflows; the checks catch it
-            p = torques * (velocities + v_prev)
-        drawn = np.abs(p) if self.settings.power == "absolute" else np.where(p > 0.0, p, 0.0)
-        total = np.zeros(rows)
-        for k in range(drawn.shape[1]):
-            total += drawn[:, k]
-        total *= 0.5
-        return total, np.add.accumulate(np.concatenate(([self.work], total)))[1:]
+        """Each step's work / dt and the running total after it."""
+        return block_meter(self.settings.power, torques, velocities, self.v_prev, self.work)
 
     def _original_drain(self, rows: int) -> tuple[Array, Array]:
         """:meth:`_meter`'s result for ``power="original"``: each period's charge (work /
@@ -423,9 +372,9 @@ class _Episode:
             self._sample(self.states[row, self.qpos])
 
     def _sample(self, qpos: Array) -> None:
-        roll, pitch = roll_pitch(qpos[3:7])
-        self.rolls.append(roll)
-        self.pitches.append(pitch)
+        w, x, y, z = qpos[3:7]  # MuJoCo's quaternions put w first
+        roll, pitch, _ = euler_angles((x, y, z, w))
+        self.tilts.add(roll, pitch)
 
     def _record(
         self, block: _Block, rows: int, torques: Array, velocities: Array, drawn: Array, work: Array
@@ -457,27 +406,6 @@ class _Episode:
                     velocities[row].tolist(),
                     self.power * dt,
                 )
-
-
-@dataclass(frozen=True)
-class _Targets:
-    """An open-loop brain's targets at every control step, and whether each row is finite."""
-
-    targets: Array
-    finite: npt.NDArray[np.bool_]
-
-
-def _target_table(brain: Brain, settings: SimSettings) -> _Targets | None:
-    """All of a brain's targets in one call (a brain is open-loop; one call instead of one
-    a period saves a tenth of the Python per period); None for anything that only answers
-    one time at a time (a test's stand-in), which is then asked at every control step."""
-    if not isinstance(brain, Brain):
-        return None
-    # The same times as a step-by-step loop: the integer step times the time step.
-    times = np.arange(0, settings.steps, settings.control_every) * settings.timestep
-    targets = brain.targets_at(np.asarray(times, dtype=np.float64))
-    finite = np.asarray(np.isfinite(targets).all(axis=1), dtype=np.bool_)
-    return _Targets(targets, finite)
 
 
 def _step_by_hand(

@@ -6,9 +6,17 @@ bit-identical either way, so each process keeps one client and resets it between
 applies all of them every time. PyBullet caches URDF files by path even across resets;
 caching is turned off so the one file per process can be rewritten for every robot.
 
-The episode is the hot path of the whole program: it steps the physics, drains the
-battery, samples the tilt and watches for exploits, and does nothing else unless a
-recorder is watching.
+The episode's rules are :mod:`revolt.sim.episode`'s; its loop is the hot path of the
+whole program: it steps the physics, drains the battery, samples the tilt and watches for
+exploits, and does nothing else unless a recorder is watching.
+
+PyBullet's own settings (its registry entry, :mod:`revolt.sim.registry`):
+``solver_iterations`` (``numSolverIterations``, at PyBullet's 50), ``cone_friction``
+(friction cones, PyBullet's default; off is the cheaper pyramid approximation) and
+``contact_threshold`` (m, ``contactBreakingThreshold``: how close two shapes must come to
+be a contact point; revolt's default 0.005 m, PyBullet's own 0.02 m is what revolt used
+before the setting existed). docs/PERFORMANCE.md measures what each costs and how far it
+moves the outcomes.
 """
 
 from __future__ import annotations
@@ -21,19 +29,19 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from revolt.errors import RevoltError
 from revolt.measures import Measures, Pose
 from revolt.sim.battery import JointState, make_meter, update_drain
 from revolt.sim.bullet import pb, silenced
-from revolt.sim.engine import Job, refused, scratch_dir
-from revolt.sim.measures import completed, exploit, failed
+from revolt.sim.episode import GRAVITY, End, Targets, Tilts, Watch, outcome, servo_velocities
+from revolt.sim.job import Job, refused
 from revolt.sim.recording import Camera, ControlState, Frame, Recorder
+from revolt.sim.registry import scratch_dir
 from revolt.sim.settings import SimSettings
 
 __all__ = ["PYBULLET", "BulletEngine", "BulletScene", "World", "get_world"]
-
-GRAVITY = -9.81
 
 
 class World:
@@ -241,8 +249,8 @@ class _Episode:
         self.client = client
         self.body = body
         self.joints = joints
-        self.targets = job.brain.targets
         self.settings = job.settings
+        self.targets = Targets(job.brain, job.settings, len(joints))
         self.scene = BulletScene(client, body, joints)
         # The servo model honours each hinge's own limits from its URDF <limit>: effort
         # (0.17658 N m) and velocity (5.236 rad/s); PyBullet enforces the angle range.
@@ -250,7 +258,8 @@ class _Episode:
         self.efforts = [float(effort) for effort, _ in limits]
         self.velocities = [float(velocity) for _, velocity in limits]
         self.start = self.scene.core_pose()
-        self.last_pose = self.start
+        self.watch = Watch(job.settings, self.start)
+        self.commanded = True  # whether the last command was finite
         self.states: Sequence[Any] = ()  # the latest joint states
         # The original's measure: the velocities last commanded, and what the update
         # charged (work / dt), paid on the first step of its period.
@@ -259,34 +268,23 @@ class _Episode:
         if self.settings.power == "original":
             for joint in joints:
                 pb.enableJointForceTorqueSensor(body, joint, True, physicsClientId=client)
-        self.rolls: list[float] = []
-        self.pitches: list[float] = []
+        self.tilts = Tilts()
 
-    def _command(self, t: float) -> None:
+    def _command(self, step: int) -> None:
         """Send the brain's targets to the servos, as the settings' servo model does."""
-        wanted = self.targets(t).tolist()
-        if len(wanted) != len(self.joints):
-            raise RevoltError(f"brain gave {len(wanted)} targets for {len(self.joints)} joints")
+        wanted, self.commanded = self.targets.at(step)
         if self.settings.servo == "velocity":
             self._command_velocity(wanted)
         else:
-            self._command_position(wanted)
+            self._command_position(wanted.tolist())
 
-    def _command_velocity(self, wanted: list[float]) -> None:
-        """The original's servo: a velocity towards the target, held to the next command.
-
-        The velocity motor is a constraint that reaches the commanded velocity with no
-        more than the hinge's effort, as the original's ODE joint motor does.
-        """
-        s = self.settings
-        gain, top = s.servo_gain, s.servo_speed
-        angles = self.scene.joint_angles()
-        self.commands = commands = []
-        for joint, target, angle, effort in zip(
-            self.joints, wanted, angles, self.efforts, strict=True
-        ):
-            velocity = min(top, max(-top, gain * (target - angle)))
-            commands.append(velocity)
+    def _command_velocity(self, wanted: npt.NDArray[np.float64]) -> None:
+        """The velocity servo: the velocity motor is a constraint that reaches the
+        commanded velocity with no more than the hinge's effort, as the original's ODE
+        joint motor does."""
+        angles = np.asarray(self.scene.joint_angles(), dtype=np.float64)
+        self.commands = velocities = servo_velocities(wanted, angles, self.settings).tolist()
+        for joint, velocity, effort in zip(self.joints, velocities, self.efforts, strict=True):
             pb.setJointMotorControl2(
                 self.body,
                 joint,
@@ -314,36 +312,23 @@ class _Episode:
                 physicsClientId=self.client,
             )
 
-    def _check(self, joint_sum: float) -> str | None:
+    def _check(self) -> str | None:
         """An exploit reason for the current state, or None; remembers the last sane pose."""
         pose = self.scene.core_pose()
         linear, _ = pb.getBaseVelocity(self.body, physicsClientId=self.client)
-        s = self.settings
-        reason = exploit(pose[:3], linear, joint_sum, s.max_core_height, s.max_core_speed)
-        if reason is None:
-            self.last_pose = pose
-        return reason
+        # The sum of the last joint velocities and torques: NaN if any of them is.
+        joint_sum: float = sum(x[1] + x[3] for x in self.states)
+        return self.watch.check(pose, linear, joint_sum, self.commanded)
 
     def run(self, recorder: Recorder | None) -> Measures:
         """Simulate, then turn what happened into measures."""
-        s = self.settings
-        steps_run, work, depleted, reason = self._loop(recorder)
-        if reason is None:
-            reason = self._check(self._joint_sum())
-        lifetime = steps_run * s.timestep
-        if reason is not None:
-            return failed(reason, s.capacity, lifetime, self.last_pose)
-        if not self.rolls:
-            self._sample()
-        tilts = (self.rolls, self.pitches)
-        return completed(s, self.start, self.last_pose, lifetime, work, depleted, tilts)
+        end = self._loop(recorder)
+        if end.reason is None:
+            end = End(end.steps, end.work, end.depleted, self._check())
+        return outcome(self.settings, self.start, self.watch, self.tilts, end, self._sample)
 
-    def _loop(self, recorder: Recorder | None) -> tuple[int, float, bool, str | None]:
-        """The hot loop: step, drain the battery, sample the tilt, watch for exploits.
-
-        Returns the steps run, the work demanded (J), whether the battery ran out and an
-        exploit reason (or None).
-        """
+    def _loop(self, recorder: Recorder | None) -> End:
+        """The hot loop: step, drain the battery, sample the tilt, watch for exploits."""
         s = self.settings
         client, body, joints = self.client, self.body, self.joints
         step_sim, joint_states = pb.stepSimulation, pb.getJointStates
@@ -360,12 +345,12 @@ class _Episode:
         for step in range(s.steps):
             if step == next_control:
                 next_control += control_every
-                reason = self._check(self._joint_sum())
+                reason = self._check()
                 if reason is not None:
-                    return steps_run, work * dt, False, reason
+                    return End(steps_run, work * dt, False, reason)
                 if recorder is not None:
                     self._record_control(recorder, step * dt, power, work * dt)
-                self._command(step * dt)
+                self._command(step)
                 if original:
                     self._charge_update(period, dt)
             step_sim(physicsClientId=client)
@@ -380,11 +365,11 @@ class _Episode:
                     torques = [x[3] for x in states]
                     recorder.on_step(steps_run * dt, torques, list(v_prev), power * dt)
                 if work >= limit:
-                    return steps_run, work * dt, True, None
+                    return End(steps_run, work * dt, True, None)
             if steps_run == next_sample:
                 next_sample += sample_every
                 self._sample()
-        return steps_run, work * dt, False, None
+        return End(steps_run, work * dt, False, None)
 
     def _charge_update(self, period: float, dt: float) -> None:
         """The original's charge at this update, from the reaction torques the last step
@@ -400,16 +385,11 @@ class _Episode:
         drawn, self.pending = self.pending, 0.0
         return drawn
 
-    def _joint_sum(self) -> float:
-        """Sum of the last joint velocities and torques: NaN if any of them is."""
-        total: float = sum(x[1] + x[3] for x in self.states)
-        return total
-
     def _sample(self) -> None:
+        # PyBullet's own conversion: its stored balances were computed with it, to the bit.
         _, orientation = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
         roll, pitch, _ = pb.getEulerFromQuaternion(orientation)
-        self.rolls.append(roll)
-        self.pitches.append(pitch)
+        self.tilts.add(roll, pitch)
 
     def _record_control(self, recorder: Recorder, t: float, power: float, used: float) -> None:
         charge = max(0.0, self.settings.capacity - used)

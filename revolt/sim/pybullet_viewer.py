@@ -17,7 +17,12 @@ from revolt.sim.pybullet_engine import World
 from revolt.sim.recording import ControlState, Scene
 from revolt.sim.settings import SimSettings
 
-__all__ = ["BulletViewer"]
+__all__ = ["BulletViewer", "open_viewer"]
+
+
+def open_viewer(urdf: str, settings: SimSettings) -> BulletViewer:
+    """A window mirroring a run (PyBullet's registry entry names this function)."""
+    return BulletViewer(urdf, settings)
 
 
 class BulletViewer:

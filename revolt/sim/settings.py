@@ -6,10 +6,11 @@ import math
 from dataclasses import dataclass
 
 from revolt.errors import ConfigError
+from revolt.sim import registry
 
 POWER_MODES = ("positive", "absolute", "original")
-#: The physics engines a simulation can run on.
-ENGINES = ("pybullet", "mujoco")
+#: The physics engines revolt itself provides (:mod:`revolt.sim.registry` knows them all).
+ENGINES = registry.names()
 SERVOS = ("velocity", "position")
 SPEED_TIMES = ("lifetime", "duration")
 #: MuJoCo's integrators revolt offers (``mujoco_integrator``).
@@ -50,36 +51,21 @@ class SimSettings:
     discarded, like the original's body analyzer does (an invalid evaluation). revolt 0.1
     let them pass through each other.
 
-    ``engine`` is the physics engine (:data:`ENGINES`): ``pybullet`` (the default) or
-    ``mujoco`` (the optional ``revolt[mujoco]``; see docs/ENGINES.md). Three settings are
-    PyBullet's own (``docs/PERFORMANCE.md`` measures what each costs and how much it moves
-    the outcomes on evolved robots), and MuJoCo keeps its own solver and contact defaults:
-    ``solver_iterations`` (``numSolverIterations``, at PyBullet's 50), ``cone_friction``
-    (friction cones, PyBullet's default; off is the cheaper pyramid approximation) and
-    ``contact_threshold`` (m, ``contactBreakingThreshold``: how close two shapes must come
-    to be a contact point). Its default is 0.005 m, not PyBullet's 0.02 m (what revolt used
-    before the setting existed): 11% less CPU on evolved robots with the ranks of speed and
-    energy unmoved (Spearman 0.994 and 0.999). ``mujoco_integrator`` is MuJoCo's own:
-    ``euler`` (the default) or ``implicitfast`` (what revolt used before the setting
-    existed). Nothing in revolt's model depends on velocity but the constraints and the
-    position servo's joint damping, which Euler integrates implicitly too, so the two take
-    the same step up to rounding; Euler skips a second factorisation and costs 8% fewer
-    instructions (docs/PERFORMANCE.md). ``mujoco_reference`` is how MuJoCo's velocity
-    servos hold their commands: ``shared`` (the default), one heavy reference hinge turning
-    at 1 rad/s for all servos, each servo's tendon scaled by its command, or ``per-joint``
-    (before the setting existed), a reference hinge per servo turning at its command; the
-    same servo law, a third fewer degrees of freedom for the solver (docs/ENGINES.md).
-    ``friction`` is the lateral friction of the
-    ground and of every robot link. The robot starts at the origin, unrotated, with its
-    lowest point ``drop_height`` (m) above the ground; settling counts toward speed.
+    ``engine`` is the physics engine, one of the registry's (:mod:`revolt.sim.registry`):
+    ``pybullet`` (the default) or ``mujoco`` (the optional ``revolt[mujoco]``; see
+    docs/ENGINES.md). Each engine's own fields are listed in its registry entry and
+    explained in its module: PyBullet's ``solver_iterations``, ``cone_friction`` and
+    ``contact_threshold`` (:mod:`revolt.sim.pybullet_engine`), MuJoCo's
+    ``mujoco_integrator`` and ``mujoco_reference`` (:mod:`revolt.sim.mujoco_engine`).
+    ``friction`` is the lateral friction of the ground and of every robot link. The robot
+    starts at the origin, unrotated, with its lowest point ``drop_height`` (m) above the
+    ground; settling counts toward speed.
 
-    The last two fields are the physical bounds that catch simulator exploits, checked at
-    every control step: a core higher than ``max_core_height`` (m) or moving faster than
-    ``max_core_speed`` (m/s) cannot come from 0.18 N m hobby servos, so such a run is
-    marked invalid instead of being rewarded. Flipping robots with long limbs really do
-    toss their core about: over 60 random robots the core reached 0.26 m and 1.9 m/s at
-    worst, so the bounds sit well above that while a solver blow-up (tens of m/s, or NaN)
-    is still caught.
+    ``max_core_height`` (m) and ``max_core_speed`` (m/s) are the physical bounds that
+    catch simulator exploits, checked at every control step: a core that high or that fast
+    cannot come from 0.18 N m hobby servos, so such a run is marked invalid instead of
+    being rewarded. The bounds sit well above what flipping robots with long limbs reach
+    (docs/FIDELITY.md) while a solver blow-up (tens of m/s, or NaN) is still caught.
     """
 
     duration: float = 60.0
@@ -105,7 +91,7 @@ class SimSettings:
     mujoco_reference: str = "shared"
 
     def __post_init__(self) -> None:
-        _check_choice("engine", self.engine, ENGINES)
+        registry.entry(self.engine)  # a ConfigError naming the engines if it is unknown
         _check_choice("servo", self.servo, SERVOS)
         _check_choice("speed_time", self.speed_time, SPEED_TIMES)
         _check_choice("mujoco_integrator", self.mujoco_integrator, MUJOCO_INTEGRATORS)
