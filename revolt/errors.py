@@ -14,6 +14,11 @@ class RevoltError(Exception):
     exit_code = 1
 
 
+class EngineUnavailable(RevoltError):
+    """A physics engine cannot start here: its library is missing, or the environment
+    chooses something it cannot do (``MUJOCO_GL``). Not a robot's failure: a run stops."""
+
+
 class UsageError(RevoltError):
     """Bad input: a config key, an unknown robot id, a missing database."""
 

@@ -26,7 +26,7 @@ from multiprocessing.connection import Connection, wait
 from types import TracebackType
 from typing import Any
 
-from revolt.errors import ConfigError, RevoltError
+from revolt.errors import ConfigError, EngineUnavailable, RevoltError
 from revolt.executors.task import (
     EvaluateFn,
     Ledger,
@@ -72,7 +72,7 @@ def _worker_main(conn: Connection, evaluate_fn: EvaluateFn) -> None:
             if engines:
                 try:
                     warm_up(sorted(engines))
-                except RevoltError as exc:
+                except EngineUnavailable as exc:
                     conn.send((WARM, str(exc)))
                     return
                 opened |= engines
@@ -276,7 +276,7 @@ class _Batch:
                 return
             if message[0] == WARM:
                 worker.kill()
-                raise RevoltError(message[1])
+                raise EngineUnavailable(message[1])
             indices, answers = message
             worker.task = None
             self.ledger.finish_all(indices, answers)

@@ -25,7 +25,7 @@ from collections.abc import Sequence
 from types import TracebackType
 from typing import Any
 
-from revolt.errors import ConfigError, RevoltError, UsageError
+from revolt.errors import ConfigError, EngineUnavailable, RevoltError, UsageError
 from revolt.executors.settings import ExecutorSettings
 from revolt.executors.task import (
     EvaluateFn,
@@ -114,7 +114,7 @@ class RayExecutor:
             self._ray.get([self._warm.remote(self._engines) for _ in range(count)])
         except self._ray.exceptions.RayTaskError as exc:
             cause = exc.cause if isinstance(exc.cause, RevoltError) else exc
-            raise RevoltError(str(cause).strip().splitlines()[-1]) from None
+            raise EngineUnavailable(str(cause).strip().splitlines()[-1]) from None
 
     def _open_engines(self, jobs: Sequence[Job]) -> None:
         """Open the engines of ``jobs`` on every worker before any of their clocks runs."""

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
 from revolt.body import BodySettings, Robot, descriptors, develop
+from revolt.errors import EngineUnavailable
 from revolt.executors.cache import PhenotypeCache, job_key
 from revolt.genotype import GenotypeSettings, from_json
 from revolt.measures import Measures
@@ -161,13 +162,16 @@ def run_safely(evaluate_fn: EvaluateFn, jobs: Sequence[Job]) -> list[Simulated]:
     """Run a batch; a Python exception becomes failed measures instead of a crash.
 
     Exceptions are deterministic, so a batch that raises is run again job by job: only
-    the jobs that raise on their own fail. A batch's CPU time is shared out evenly.
+    the jobs that raise on their own fail. An engine that cannot start is no robot's
+    failure: it stops the run. A batch's CPU time is shared out evenly.
     """
     started = time.process_time()
     try:
         measures = evaluate_fn(jobs)
         if len(measures) != len(jobs):
             raise RuntimeError(f"{len(measures)} answers for {len(jobs)} jobs")
+    except EngineUnavailable:
+        raise
     except Exception as exc:
         if len(jobs) > 1:
             return [answer for job in jobs for answer in run_safely(evaluate_fn, [job])]

@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import Any, Protocol
 
 import revolt
-from revolt.errors import RevoltError
+from revolt.errors import EngineUnavailable
 from revolt.measures import Measures
 from revolt.sim import registry
 from revolt.sim.job import Job, refused
@@ -69,16 +69,16 @@ class Engine(Protocol):
 def get_engine(name: str) -> Engine:
     """The engine called ``name``, imported on first use.
 
-    An engine whose library is missing, or cannot start in this environment, is a
-    one-line RevoltError naming the engine and the cause.
+    An engine whose library is missing, or cannot start in this environment, is an
+    :class:`EngineUnavailable` naming the engine and the cause in one line.
     """
     known = registry.entry(name)
     if known.requires is not None and importlib.util.find_spec(known.requires) is None:
-        raise RevoltError(f"engine {name!r} needs {known.requires}: {known.install}")
+        raise EngineUnavailable(f"engine {name!r} needs {known.requires}: {known.install}")
     try:
         module = importlib.import_module(known.module)
     except (ImportError, RuntimeError, OSError) as exc:
-        raise RevoltError(f"engine {name!r} cannot start: {_cause(known, exc)}") from None
+        raise EngineUnavailable(f"engine {name!r} cannot start: {_cause(known, exc)}") from None
     engine: Engine = getattr(module, known.attribute)
     return engine
 

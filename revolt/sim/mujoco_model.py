@@ -49,6 +49,7 @@ import numpy as np
 import numpy.typing as npt
 
 from revolt.errors import RevoltError
+from revolt.sim.episode import GRAVITY
 from revolt.sim.settings import SimSettings
 
 __all__ = ["POSITION_BANDWIDTH", "REFERENCE_INERTIA", "Robot", "Servo", "compile_robot", "servos"]
@@ -56,7 +57,6 @@ __all__ = ["POSITION_BANDWIDTH", "REFERENCE_INERTIA", "Robot", "Servo", "compile
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.intp]
 
-GRAVITY = -9.81
 #: Position gain of a position servo per unit of its damping (1/s): 20/s tracks the brain's
 #: targets about as closely as PyBullet's position control does.
 POSITION_BANDWIDTH = 20.0
