@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import json
 import math
 import subprocess
@@ -23,7 +22,6 @@ from click.testing import CliRunner
 from helpers import Log
 
 from revolt.body import BodySettings, Robot, develop, to_urdf
-from revolt.brain import Brain, Oscillator
 from revolt.cli import cli
 from revolt.errors import RevoltError
 from revolt.genotype import GenotypeSettings, from_text, random_genotype
@@ -34,7 +32,6 @@ from revolt.sim import (
     Measures,
     Recorder,
     SimSettings,
-    engine_version,
     get_engine,
     simulate,
 )
@@ -84,32 +81,12 @@ def energies(log: Log) -> list[float]:
     return [step[3] for step in log.steps]
 
 
-def test_the_engine_is_registered_and_versioned() -> None:
-    assert "mujoco" in ENGINES
-    engine = get_engine("mujoco")
-    assert engine.name == "mujoco"
-    engine.warm_up()
-    assert engine_version("mujoco") == mujoco.__version__
-    job = Job.of(mover(), SHORT)
-    assert simulate(job) == engine.run([job])[0] == run(mover(), SHORT)
-
-
 def test_a_missing_mujoco_is_one_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
     import importlib.util
 
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *args: None)
     with pytest.raises(RevoltError, match=r"pip install 'revolt\[mujoco\]'"):
         get_engine("mujoco")
-
-
-def test_a_moving_robot_gives_plausible_measures() -> None:
-    m = run(mover(), SHORT)
-    assert m.valid and not m.depleted
-    assert m.lifetime == SHORT.duration
-    assert m.speed > 0.2  # cm/s: it really moves
-    assert 0.0 < m.energy < SHORT.capacity
-    assert m.energy + m.remaining_charge == SHORT.capacity
-    assert 0.0 < m.balance <= 1.0
 
 
 @pytest.mark.parametrize(
@@ -165,18 +142,6 @@ def test_a_robot_running_dry_stops_on_the_same_step_in_rollouts_and_plain_steps(
     assert rolled_log.steps == stepped_log.steps
     assert rolled_log.controls == stepped_log.controls
     assert len(rolled_log.steps) == step + 1
-
-
-def test_recorded_control_steps_come_at_the_control_rate_with_a_falling_charge() -> None:
-    log = Log()
-    m = run(mover(), SHORT, log)
-    assert m == run(mover(), SHORT)
-    assert [c[0] for c in log.controls] == pytest.approx([k * 0.125 for k in range(16)])
-    charges = [c[4] for c in log.controls]
-    assert charges[0] == SHORT.capacity
-    assert all(a >= b for a, b in itertools.pairwise(charges))
-    assert charges[-1] > m.remaining_charge
-    assert all(len(c[2]) == 9 for c in log.controls)
 
 
 def _friction_torques(model: mujoco.MjModel, data: mujoco.MjData, joints: int) -> np.ndarray:
@@ -256,12 +221,6 @@ def test_energy_is_the_integral_of_the_delivered_power(
     assert recorded == pytest.approx(torques, rel=1e-6, abs=tau_abs)
 
 
-def test_absolute_power_uses_more_than_positive() -> None:
-    positive = run(mover(), SHORT)
-    absolute = run(mover(), dataclasses.replace(SHORT, power="absolute"))
-    assert absolute.energy > positive.energy > 0.0
-
-
 def _peak_torque(servo: str, driving: bool = False, reference: str = "shared") -> float:
     log = Log()
     settings = dataclasses.replace(SHORT, duration=4.0, servo=servo, mujoco_reference=reference)
@@ -320,20 +279,6 @@ def _servo_run(settings: SimSettings) -> tuple[Log, Robot]:
     return log, robot
 
 
-def test_velocity_servos_move_at_most_their_speed() -> None:
-    # The original's servo: 0.9 x the angle error, at most 1 rad/s, whatever the URDF says.
-    def peak(settings: SimSettings) -> float:
-        log, _ = _servo_run(settings)
-        return max(abs(v) for _, _, velocities, _ in log.steps for v in velocities)
-
-    settings = dataclasses.replace(SHORT, duration=4.0)
-    assert peak(settings) == pytest.approx(1.0, rel=2e-3)
-    fast = dataclasses.replace(settings, servo_speed=2.5, servo_gain=10.0)
-    assert peak(fast) == pytest.approx(2.5, rel=2e-3)
-    slow = dataclasses.replace(settings, servo_gain=0.2)  # never at the cap
-    assert peak(slow) < 0.2 * (math.pi / 2) * 1.01
-
-
 def test_velocity_servos_approach_the_target_as_the_first_order_law_and_pybullet_do() -> None:
     # Held for a control period T, the command moves the hinge by clamp(g (target - a)) T.
     settings = dataclasses.replace(SHORT, duration=4.0)
@@ -360,35 +305,6 @@ def test_targets_asked_in_advance_are_the_targets_asked_one_at_a_time() -> None:
     assert simulate_mujoco(stand_in) == run(robot, SHORT)
 
 
-def test_tiny_bounds_flag_exploits_with_worst_objectives() -> None:
-    flying = run(mover(), dataclasses.replace(SHORT, max_core_height=0.01))
-    assert not flying.valid and "above the ground" in str(flying.failure)
-    assert flying.lifetime == 0.0  # the start pose is already above the bound
-    too_fast = run(mover(), dataclasses.replace(SHORT, max_core_speed=0.02))
-    assert not too_fast.valid and "m/s" in str(too_fast.failure)
-    assert (too_fast.speed, too_fast.remaining_charge, too_fast.balance) == (0.0, 0.0, 0.0)
-    assert too_fast.energy == SHORT.capacity
-    assert 0.0 < too_fast.lifetime < SHORT.duration
-    assert too_fast == run(mover(), dataclasses.replace(SHORT, max_core_speed=0.02), stepped=True)
-
-
-@pytest.mark.parametrize("servo", ["velocity", "position"])
-def test_non_finite_targets_make_the_run_invalid(servo: str) -> None:
-    robot = mover()
-
-    def broken(t: float) -> np.ndarray:
-        return np.full(9, math.nan) if t > 0.5 else np.zeros(9)
-
-    settings = dataclasses.replace(SHORT, servo=servo)
-    job = Job(to_urdf(robot), Driven(broken), settings)  # type: ignore[arg-type]
-    m = simulate_mujoco(job)
-    assert m == simulate_mujoco(job, stepped=True)
-    assert not m.valid and m.failure == "exploit: non-finite physics state"
-    assert m.lifetime == pytest.approx(0.75)  # the check after the first NaN command
-    assert all(math.isfinite(x) for x in m.final_pose)
-    assert m.speed == 0.0 and m.remaining_charge == 0.0
-
-
 def test_a_blown_up_solver_is_invalid_the_same_way_in_both_loops() -> None:
     # Servos a million times too strong fling the robot away until the solver gives up
     # (a rollout stops at MuJoCo's first warning, so that period is stepped by hand).
@@ -403,24 +319,22 @@ def test_a_blown_up_solver_is_invalid_the_same_way_in_both_loops() -> None:
     assert not rolled.valid and str(rolled.failure).startswith("exploit")
 
 
-def test_a_robot_without_joints_rests_flat_and_uses_nothing() -> None:
-    for text in ({"C": "C"}, {"C": "C addf B addl B"}):
-        robot = develop(from_text(text), LIMITS, 1)
-        assert robot.body.joints == 0
-        log = Log()
-        m = run(robot, SHORT, log)
-        assert m == run(robot, SHORT, stepped=True)
-        assert m.valid and not m.depleted
-        assert m.energy == 0.0 and m.remaining_charge == SHORT.capacity
-        assert m.lifetime == SHORT.duration
-        assert m.balance == pytest.approx(1.0, abs=1e-3)
-        assert m.speed < 0.01
-        assert m.final_pose[2] == pytest.approx(0.045 / 2, abs=1e-3)
-        assert log.steps == [] and len(log.controls) == 16
-    core = develop(from_text({"C": "C"}), LIMITS, 1)
-    log = Log()
-    run(core, SHORT, log)
-    assert log.controls[0][1][2] == pytest.approx(0.045 / 2 + SHORT.drop_height)
+@pytest.mark.parametrize("servo", ["velocity", "position"])
+def test_exploits_non_finite_targets_and_jointless_bodies_agree_in_both_loops(servo: str) -> None:
+    # The contract's cases (test_engines.py) on the rollouts, against plain steps.
+    settings = dataclasses.replace(SHORT, servo=servo)
+
+    def broken(t: float) -> np.ndarray:
+        return np.full(9, math.nan) if t > 0.5 else np.zeros(9)
+
+    jobs = [
+        Job(to_urdf(mover()), Driven(broken), settings),  # type: ignore[arg-type]
+        Job.of(mover(), dataclasses.replace(settings, max_core_speed=0.02)),
+        Job.of(mover(), dataclasses.replace(settings, max_core_height=0.01)),
+        Job.of(develop(from_text({"C": "C addf B addl B"}), LIMITS, 1), settings),
+    ]
+    for job in jobs:
+        assert simulate_mujoco(job) == simulate_mujoco(job, stepped=True)
 
 
 def _urdf_mass(urdf: str) -> float:
@@ -470,26 +384,6 @@ def test_parts_collide_unless_a_hinge_joins_them() -> None:
     assert self_contacts(SHORT, 0.0) == 0
     assert self_contacts(SHORT, 0.785) > 0
     assert self_contacts(dataclasses.replace(SHORT, self_collision=False), 0.785) == 0
-
-
-def test_a_body_that_overlaps_at_birth_is_refused_as_in_pybullet() -> None:
-    rule = "C addf AJ2(2,2,2) addf B addl B addl AJ2(2,2,2) addf B"
-    curled = develop(from_text({"C": rule}), LIMITS, 1)
-    refused = run(curled, SHORT)
-    assert not refused.valid and refused.failure == "body: core and brick5 overlap at birth"
-    assert refused.lifetime == 0.0
-    assert refused == simulate(Job.of(curled, dataclasses.replace(SHORT, engine="pybullet")))
-    assert run(curled, dataclasses.replace(SHORT, self_collision=False)).valid
-
-
-def test_bad_joint_names_and_brain_sizes_are_reported() -> None:
-    robot = mover()
-    urdf = to_urdf(robot)
-    with pytest.raises(RevoltError, match="not named jointN"):
-        simulate_mujoco(Job(urdf.replace('name="joint3"', 'name="knee"'), robot.brain, SHORT))
-    three = Brain(tuple(Oscillator(1.0, 0.0, 1.0) for _ in range(3)))
-    with pytest.raises(RevoltError, match="brain gave 3 targets for 9 joints"):
-        simulate_mujoco(Job(urdf, three, SHORT))
 
 
 def test_trajectory_and_headless_video(tmp_path: Path) -> None:

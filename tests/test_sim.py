@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import itertools
-import math
 from collections.abc import Callable
 
 import numpy as np
@@ -12,8 +10,6 @@ import pytest
 from helpers import Log
 
 from revolt.body import BodySettings, Robot, develop, to_urdf
-from revolt.brain import Brain, Oscillator
-from revolt.errors import RevoltError
 from revolt.executors import EvalTask, EvaluationPool, Outcome, evaluate_tasks
 from revolt.genotype import (
     Genotype,
@@ -106,22 +102,6 @@ def test_energy_matches_an_independent_recomputation(power: str) -> None:
     assert sum(step[3] for step in log.steps) == pytest.approx(expected, rel=1e-9)
 
 
-def test_control_hooks_run_at_the_control_rate_with_a_falling_charge() -> None:
-    log = Log()
-    m = run(mover(), SHORT, log)
-    # 2 s at 8 Hz: control steps at 0, 0.125, ..., 1.875 s.
-    assert [c[0] for c in log.controls] == pytest.approx([k * 0.125 for k in range(16)])
-    charges = [c[4] for c in log.controls]
-    assert charges[0] == SHORT.capacity
-    assert all(a >= b for a, b in itertools.pairwise(charges))
-    assert charges[-1] > m.remaining_charge
-    assert all(len(c[2]) == 9 for c in log.controls)  # one angle per joint
-
-
-def test_recorder_does_not_change_the_result() -> None:
-    assert run(mover(), SHORT, Log()) == run(mover(), SHORT)
-
-
 def test_servos_respect_the_hinge_torque() -> None:
     log = Log()
     run(mover(), SHORT, log)
@@ -148,124 +128,11 @@ def test_position_servos_respect_the_hinge_velocity() -> None:
     assert peaks["50"] > 2 * 5.236  # the limit, not the torque, is what held it
 
 
-def test_velocity_servos_move_at_most_their_speed_towards_the_target() -> None:
-    # The original's servo: 0.9 x the angle error, at most 1 rad/s, whatever the URDF says.
-    robot = develop(from_text({"C": "C addf AJ2(2, 1, 10) addf B"}), LIMITS, 1)
-    urdf = to_urdf(robot).replace('velocity="5.236"', 'velocity="50"')
-    assert _peak_speed(urdf, robot, SimSettings(duration=4.0)) == pytest.approx(1.0, rel=2e-3)
-    fast = SimSettings(duration=4.0, servo_speed=2.5, servo_gain=10.0)
-    assert _peak_speed(urdf, robot, fast) == pytest.approx(2.5, rel=2e-3)
-    # A small gain never reaches the cap: 0.2 /s x at most 1.57 rad of error.
-    slow = SimSettings(duration=4.0, servo_gain=0.2)
-    assert _peak_speed(urdf, robot, slow) < 0.2 * (math.pi / 2) * 1.01
-
-
-def test_absolute_power_uses_at_least_as_much_as_positive() -> None:
-    positive = run(mover(), SHORT)
-    absolute = run(mover(), dataclasses.replace(SHORT, power="absolute"))
-    assert absolute.energy > positive.energy > 0.0
-
-
-def test_a_robot_holding_still_uses_about_nothing() -> None:
-    robot = mover()
-    still = Brain(tuple(Oscillator(1.0, 1.0, 0.0) for _ in robot.brain.oscillators))
-    assert not np.any(still.targets(0.3))  # every target is 0 rad at all times
-    holding = run(dataclasses.replace(robot, brain=still), SHORT)
-    moving = run(robot, SHORT)
-    assert holding.valid
-    assert holding.energy < 1e-3 < moving.energy
-    assert holding.speed < 0.05
-    # It settles on whatever reaches the ground, tilting a little, and stays there.
-    assert holding.balance > 0.98
-
-
-def test_a_body_without_joints_uses_nothing_and_rests_flat() -> None:
-    log = Log()
-    outcome = evaluate(core_only_json())
-    m = outcome.measures
-    assert m.valid and not m.depleted
-    assert outcome.body["joints"] == 0 and outcome.body["size"] == 1
-    assert m.energy == 0.0
-    assert m.remaining_charge == SHORT.capacity
-    assert m.lifetime == SHORT.duration
-    assert m.balance == pytest.approx(1.0, abs=1e-4)
-    assert m.speed < 0.01
-    # Dropped from drop_height above its rest height, it settles on the ground.
-    robot = develop(Genotype({"C": (Symbol("C"),), "B": (), "AJ1": (), "AJ2": ()}), LIMITS, 3)
-    run(robot, SHORT, log)
-    assert log.controls[0][1][2] == pytest.approx(0.045 / 2 + SHORT.drop_height)
-    assert m.final_pose[2] == pytest.approx(0.045 / 2, abs=1e-3)
-
-
-def test_a_tiny_battery_stops_the_run_and_shortens_the_time() -> None:
-    settings = SimSettings(duration=5.0, capacity=0.05)
-    log = Log()
-    m = run(mover(), settings, log)
-    assert m.valid and m.depleted
-    assert 0.0 < m.lifetime < settings.duration
-    assert m.remaining_charge == 0.0
-    assert m.energy == settings.capacity
-    start, end = log.controls[0][1], m.final_pose
-    distance = math.hypot(end[0] - start[0], end[1] - start[1])
-    assert m.speed == pytest.approx(100.0 * distance / m.lifetime)
-    assert m.speed > 0.0
-    # It stopped on the step that emptied the battery.
-    assert recomputed_energy(log, settings.timestep) >= settings.capacity
-    log.steps.pop()
-    assert recomputed_energy(log, settings.timestep) < settings.capacity
-
-
 def test_a_tilting_robot_has_lower_balance_than_a_flat_one() -> None:
     tilting = run(mover(), SHORT)
     flat = evaluate(core_only_json()).measures
     assert tilting.balance < flat.balance - 0.01
     assert flat.balance > 0.999
-
-
-def test_exploit_bounds_mark_the_run_invalid_with_worst_objectives() -> None:
-    too_fast = run(mover(), dataclasses.replace(SHORT, max_core_speed=0.02))
-    assert not too_fast.valid
-    assert too_fast.failure is not None and "m/s" in too_fast.failure
-    assert (too_fast.speed, too_fast.remaining_charge, too_fast.balance) == (0.0, 0.0, 0.0)
-    assert too_fast.energy == SHORT.capacity
-    assert 0.0 < too_fast.lifetime < SHORT.duration
-    flying = run(mover(), dataclasses.replace(SHORT, max_core_height=0.01))
-    assert not flying.valid and "above the ground" in str(flying.failure)
-
-
-def test_a_physics_blow_up_is_invalid() -> None:
-    robot = mover()
-    n = robot.brain.joints
-
-    def broken(t: float) -> np.ndarray:
-        # NaN position targets after 0.5 s make the solver's state non-finite.
-        return np.full(n, math.nan) if t > 0.5 else np.zeros(n)
-
-    m = run_urdf(to_urdf(robot), broken, settings=dataclasses.replace(SHORT, servo="position"))
-    assert not m.valid and m.failure == "exploit: non-finite physics state"
-    assert all(math.isfinite(x) for x in m.final_pose)
-    assert m.speed == 0.0 and m.remaining_charge == 0.0
-
-
-def test_identical_inputs_give_identical_measures_whatever_ran_before() -> None:
-    # File caching is off: the one URDF path of the process is rewritten for each robot.
-    a = to_json(random_genotype(np.random.default_rng(MOVER_SEED), GenotypeSettings()))
-    b = to_json(random_genotype(np.random.default_rng(7), GenotypeSettings()))
-    first_a = evaluate(a).measures
-    first_b = evaluate(b).measures
-    assert evaluate(a).measures == first_a
-    assert evaluate(b).measures == first_b
-    assert first_a.to_dict() != first_b.to_dict()
-    assert Measures.from_dict(first_a.to_dict()) == first_a
-
-
-def test_bad_urdf_joint_names_and_brain_size_are_reported() -> None:
-    robot = mover()
-    urdf = to_urdf(robot)
-    with pytest.raises(RevoltError, match="not named jointN"):
-        run_urdf(urdf.replace('name="joint3"', 'name="knee"'), robot.brain.targets)
-    with pytest.raises(RevoltError, match="brain gave 3 targets for 9 joints"):
-        run_urdf(urdf, lambda t: np.zeros(3))
 
 
 def test_a_body_that_can_only_rest_on_a_limb_tip_settles_on_it() -> None:
@@ -327,16 +194,3 @@ def test_a_robot_collides_with_itself_unless_a_hinge_joins_the_parts() -> None:
     assert _self_contacts(urdf, SHORT, 0.0) == 0
     assert _self_contacts(urdf, SHORT, 0.785) > 0
     assert _self_contacts(urdf, dataclasses.replace(SHORT, self_collision=False), 0.785) == 0
-
-
-def test_speed_over_the_duration_counts_standing_still_after_depletion() -> None:
-    settings = SimSettings(duration=5.0, capacity=0.05)
-    over_life = run(mover(), settings)
-    over_run = run(mover(), dataclasses.replace(settings, speed_time="duration"))
-    assert over_life.depleted and over_run.depleted
-    assert over_run.final_pose == over_life.final_pose
-    assert over_run.lifetime == over_life.lifetime < 5.0
-    assert over_run.speed == pytest.approx(over_life.speed * over_life.lifetime / 5.0)
-    # A robot that never runs dry moves as far either way.
-    full = SimSettings(duration=2.0)
-    assert run(mover(), full) == run(mover(), dataclasses.replace(full, speed_time="duration"))

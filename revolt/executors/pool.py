@@ -35,7 +35,7 @@ from revolt.executors.task import (
     run_safely,
     simulate_jobs,
 )
-from revolt.sim import Job, warm_up
+from revolt.sim import Job, registry, warm_up
 from revolt.sim.registry import remove_scratch
 
 __all__ = ["READY", "WARM", "EvaluationPool"]
@@ -47,10 +47,13 @@ WARM = "warm"
 
 
 def _worker_main(conn: Connection, evaluate_fn: EvaluateFn) -> None:
-    """A worker's loop: receive ``(indices, jobs)``, send back ``(indices, answers)``.
+    """A worker's loop: receive ``(indices, jobs, entries)``, send back ``(indices,
+    answers)``.
 
-    It says it is ready once started, and before simulating a batch of an engine it has
-    not used yet it opens that engine and says so (``WARM``, or ``(WARM, error)`` if the
+    ``entries`` are the registry entries of the jobs' engines, so that an engine the
+    driver registered (one outside revolt) is known here too. The worker says it is ready
+    once started, and before simulating a batch of an engine it has not used yet it opens
+    that engine and says so (``WARM``, or ``(WARM, error)`` if the
     engine cannot start), so that neither start-up nor the engine's imports count
     against the batch's timeout. A parent that is gone ends the worker quietly: at once
     if it dies, or at the next message.
@@ -67,7 +70,9 @@ def _worker_main(conn: Connection, evaluate_fn: EvaluateFn) -> None:
             message = conn.recv()
             if message is None:
                 return
-            indices, jobs = message
+            indices, jobs, entries = message
+            for known in entries:
+                registry.register(known)
             engines = {job.settings.engine for job in jobs} - opened
             if engines:
                 try:
@@ -117,7 +122,8 @@ class _Worker:
     def send(self, indices: list[int], jobs: list[Job]) -> None:
         self.task = indices
         self.started = time.monotonic()
-        self.conn.send((indices, jobs))
+        engines = sorted({job.settings.engine for job in jobs})
+        self.conn.send((indices, jobs, [registry.entry(name) for name in engines]))
 
     def stop(self) -> None:
         """Ask the worker to leave; kill it if it does not within a second."""

@@ -35,18 +35,22 @@ from revolt.executors.task import (
     run_safely,
     simulate_jobs,
 )
-from revolt.sim import Job
+from revolt.sim import Job, registry
+from revolt.sim.registry import EngineEntry
 
 __all__ = ["RayExecutor"]
 
 _INSTALL_HINT = "the Ray executor needs ray: pip install 'revolt[ray]'"
 
 
-def _warm_worker(engines: Sequence[str]) -> int:
-    """Import the simulation and open ``engines`` in a Ray worker process."""
-    from revolt.sim import warm_up
+def _warm_worker(entries: Sequence[EngineEntry]) -> int:
+    """Import the simulation and open the engines of ``entries`` (registered here too,
+    for an engine the driver registered) in a Ray worker process."""
+    from revolt.sim import registry, warm_up
 
-    warm_up(engines)
+    for known in entries:
+        registry.register(known)
+    warm_up([known.name for known in entries])
     return os.getpid()
 
 
@@ -111,7 +115,8 @@ class RayExecutor:
     def warm_workers(self, count: int) -> None:
         """Wait until ``count`` workers have started and opened the engines used so far."""
         try:
-            self._ray.get([self._warm.remote(self._engines) for _ in range(count)])
+            entries = [registry.entry(name) for name in self._engines]
+            self._ray.get([self._warm.remote(entries) for _ in range(count)])
         except self._ray.exceptions.RayTaskError as exc:
             cause = exc.cause if isinstance(exc.cause, RevoltError) else exc
             raise EngineUnavailable(str(cause).strip().splitlines()[-1]) from None
