@@ -155,7 +155,7 @@ def _terminate(_signum: int, _frame: FrameType | None) -> None:
 @click.group(cls=RevoltGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="revolt")
 def cli() -> None:
-    """revolt: evolve energy-aware modular robots in PyBullet.
+    """revolt: evolve energy-aware modular robots in PyBullet or MuJoCo.
 
     Example: revolt evolve --config experiments.toml --profile quick
     """

@@ -258,8 +258,8 @@ def _set_physics(spec: mujoco.MjSpec, settings: SimSettings) -> None:
     and sensors too (sensors unless one reference is shared).
 
     Islands are off: the servos' tendons tie every hinge to its reference, so a robot is
-    always one island, and finding it anew at every step was 4% of the work for nothing
-    (the same bits either way).
+    always one island, and finding it anew at every step is work for nothing (the same
+    bits either way; docs/ENGINES.md has what it cost).
     """
     option = spec.option
     option.timestep = settings.timestep

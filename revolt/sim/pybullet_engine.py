@@ -1,7 +1,8 @@
 """The PyBullet engine: one reused DIRECT client per process, and one episode per robot.
 
-A fresh client costs 10-17 ms, a reset of a reused one about 1 ms, and results are
-bit-identical either way, so each process keeps one client and resets it between robots.
+A reset of a reused client costs a small part of a fresh one (docs/PERFORMANCE.md) and
+results are bit-identical either way, so each process keeps one client and resets it
+between robots.
 ``resetSimulation`` also forgets gravity and solver settings, so :meth:`World.reset`
 applies all of them every time. PyBullet caches URDF files by path even across resets;
 caching is turned off so the one file per process can be rewritten for every robot.
