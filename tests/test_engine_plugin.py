@@ -124,7 +124,7 @@ def evolve(folder: Path, name: str) -> Path:
     config = folder / "toy.toml"
     config.write_text(CONFIG, encoding="utf-8")
     db = folder / name
-    with open_store(db) as store:
+    with open_store(db, create=True) as store:
         run_experiments(load_config(config, "paper"), store)
     return db
 
