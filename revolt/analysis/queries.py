@@ -44,7 +44,13 @@ def record_lookup(store: Store) -> RecordLookup:
 
 
 def _genotype_lookup(store: Store) -> GenotypeLookup:
+    # The tables of one report count the same final robots' bodies: read each once.
+    known: dict[str, str] = {}
+
     def lookup(robot_ids: Sequence[str]) -> Mapping[str, str]:
-        return {robot_id: store.robot(robot_id).row.genotype_json for robot_id in robot_ids}
+        for robot_id in robot_ids:
+            if robot_id not in known:
+                known[robot_id] = store.robot(robot_id).row.genotype_json
+        return {robot_id: known[robot_id] for robot_id in robot_ids}
 
     return lookup
