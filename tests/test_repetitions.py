@@ -140,7 +140,7 @@ def test_joints_table_counts_distinct_robots_and_tests_the_repetitions(
     assert per_rep["share"].tolist() == pytest.approx([1, 1, 0.75, 0.75, 0.75, 1])
     keep = lambda genotype: genotype != LARGER  # noqa: E731
     baseline, battery = _chosen_medians("baseline", keep), _chosen_medians("battery", keep)
-    assert per_rep["median_speed"].tolist() == pytest.approx(baseline + battery)
+    assert per_rep["median"].tolist() == pytest.approx(baseline + battery)
     # faster than 7 cm/s: none
     assert per_rep["faster"].tolist() == [0.0] * 6
 
@@ -343,7 +343,7 @@ def test_the_report_of_a_small_run_has_no_nan(tiny_evolved_db: Path, tmp_path: P
     for csv in out.glob("*.csv"):
         assert "nan" not in csv.read_text().lower(), csv.name
     per_rep = (out / "joints-repetitions.csv").read_text().splitlines()
-    assert per_rep[0].startswith("experiment,repetition,robots,share,median_speed")
+    assert per_rep[0].startswith("experiment,repetition,robots,share,median,mean,faster")
     assert "Repetition-level test on the median speed" in (out / "report.md").read_text()
 
 
@@ -363,22 +363,45 @@ def test_findings_table_tests_each_finding_on_the_repetitions(clones_db: Path) -
     # ONE and SAME_BODY are one body, LARGER another.
     assert per_rep["bodies"].tolist() == [1, 1, 2, 2, 2, 1]
     rows = table.frame.set_index("finding")
-    speed = rows.loc["median speed (cm/s)"]
+    speed = rows.loc["speed"]
     assert speed["baseline"] == "3, 3.55, 4" and speed["battery"] == "1.1, 0.6, 1.5"
     expected = stats.wilcoxon(medians["baseline"], medians["battery"], method="exact")
-    assert speed["p"] == pytest.approx(expected.pvalue) and speed["test"] == "Wilcoxon (exact)"
+    assert speed["p"] == pytest.approx(expected.pvalue) and speed["method"] == "exact"
     pooled = [list(itertools.chain.from_iterable(speeds[name])) for name in POPULATIONS]
     welch = stats.ttest_ind(pooled[0], pooled[1], equal_var=False)
-    assert speed["robot_welch_p"] == pytest.approx(welch.pvalue)
+    assert speed["welch_p"] == pytest.approx(welch.pvalue)
     # Differences in bodies -1, -1, +1: every sign flip of three equal ranks gives p = 1.
-    bodies = rows.loc["distinct bodies"]
-    assert bodies["test"] == "Wilcoxon (exact permutation (ties))" and bodies["p"] == 1.0
+    bodies = rows.loc["bodies"]
+    assert bodies["method"] == "exact permutation (ties)" and bodies["p"] == 1.0
     assert bodies["a12"] == pytest.approx(_hand_a12([1, 1, 2], [2, 2, 1]))
     assert any("clones dominate" in note for note in table.notes)
     text = render_text(table, "md")
     assert "difference [95% CI]" in text and "NaN" not in text
+    assert "p: Wilcoxon signed-rank on those values, paired" in text
 
 
 def test_one_repetition_against_one_with_a_tie_gives_p_1() -> None:
     result = rank_test([1.0], [1.0], paired=False, seed=0)
     assert (result.p, result.a12, result.ci) == (1.0, 0.5, None)
+
+
+@pytest.mark.parametrize("width", [80, 200])
+def test_a_terminal_shows_every_number_whole(clones_db: Path, width: int) -> None:
+    import io
+
+    from rich.console import Console
+
+    from revolt.analysis import to_rich
+
+    with open_store(clones_db, create=False) as store:
+        table = make_table("findings", load_analysis(store), TableOptions())
+    console = Console(file=io.StringIO(), width=width, force_terminal=False)
+    to_rich(table, console)
+    text = console.file.getvalue()  # type: ignore[attr-defined]
+    assert max(len(line) for line in text.splitlines()) <= width
+    per_rep = table.repetitions
+    assert per_rep is not None
+    for value in per_rep["speed"]:
+        assert f"{value:.4g}" in text
+    # The narrow terminal gets one line per row, the wide one a table.
+    assert ("- finding: speed;" in text) == (width == 80)

@@ -28,15 +28,13 @@ from revolt.measures import valid_mask
 #: (per-repetition column, what it measures, the robots' measure behind it or None).
 FINDINGS = (
     ("speed", "median speed (cm/s)", "speed"),
-    ("speed_iqr", "spread of speed: IQR (cm/s)", None),
+    ("speed_iqr", "spread of speed, 3rd - 1st quartile (cm/s)", None),
     ("faster", "share faster than the threshold", None),
     ("charge", "median remaining charge (J)", "remaining_charge"),
     ("joints", "median joints", "joints"),
     ("balance", "median balance", "balance"),
     ("bodies", "distinct bodies", None),
 )
-
-SHORT_NAMES = {"Wilcoxon signed-rank": "Wilcoxon", "Mann-Whitney U": "Mann-Whitney"}
 
 
 def per_repetition_findings(keyed: pd.DataFrame, threshold: float) -> pd.DataFrame:
@@ -73,19 +71,20 @@ def findings_table(data: AnalysisData, options: TableOptions) -> Table:
     paired = pairing(data, pair)
     rows = []
     for column, what, measure in FINDINGS:
-        comparison = compare_repetitions(summary, column, pair, paired, options.seed)
-        rows.append(_finding_row(what, column, summary, comparison, keyed, measure))
+        comparison = compare_repetitions(summary, column, pair, paired, options.seed, what=what)
+        rows.append(_finding_row(column, summary, comparison, keyed, measure))
     frame = pd.DataFrame(rows)
     a, b = pair
+    test = "Wilcoxon signed-rank" if paired[0] else "Mann-Whitney U"
     legend = (
-        f"{a}, {b}: the value of each repetition; test: on those values, {paired[1]}; "
-        f"least_p: the smallest p so few repetitions can give; a12: the chance that a "
-        f"repetition of {a} has the higher value; difference: {a} - {b}, the mean over "
-        f"repetitions, with its 95% bootstrap CI (seed {options.seed}); robot_welch_p: the "
-        "paper's robot-level Welch test on the robots' measure",
-        "Per repetition, of its valid final robots: speed, charge, joints, balance: medians; "
-        f"speed_iqr: 3rd - 1st quartile of speed; faster: the share faster than "
-        f"{threshold_text(options)}; bodies: distinct bodies",
+        "Findings, per repetition of its valid final robots: "
+        + "; ".join(f"{column}: {what}" for column, what, _ in FINDINGS),
+        f"{a}, {b}: the value of each repetition; p: {test} on those values, {paired[1]}, "
+        f"computed as the method says; least_p: the smallest p so few repetitions can give; "
+        f"a12: the chance that a repetition of {a} has the higher value; difference: {a} - "
+        f"{b}, the mean over repetitions, with its 95% bootstrap CI (seed {options.seed}); "
+        "welch_p: the paper's robot-level Welch test on the robots' measure",
+        f"Threshold: {threshold_text(options)}",
     )
     warning = clone_warning(keyed, pair)
     notes = (f"warning: {warning}",) if warning else ()
@@ -94,24 +93,23 @@ def findings_table(data: AnalysisData, options: TableOptions) -> Table:
 
 
 def _finding_row(
-    what: str,
     column: str,
     summary: pd.DataFrame,
     comparison: RepetitionComparison,
     keyed: pd.DataFrame,
     measure: str | None,
 ) -> dict[str, object]:
-    row: dict[str, object] = {"finding": what}
+    row: dict[str, object] = {"finding": column}
     for name in comparison.pair:
         values = summary.loc[summary["experiment"] == name, column].dropna()
         row[name] = ", ".join(f"{v:.3g}" for v in values) or "-"
     test = comparison.test
     if test is None:
-        row["test"] = f"not computed: {comparison.missing}"
+        row["method"] = f"not computed: {comparison.missing}"
         row.update(dict.fromkeys(("p", "least_p", "a12", "difference"), math.nan))
         row.update(dict.fromkeys(("ci_low", "ci_high"), math.nan))
     else:
-        row["test"] = f"{SHORT_NAMES.get(test.test, test.test)} ({test.method})"
+        row["method"] = test.method
         low, high = test.ci if test.ci is not None else (math.nan, math.nan)
         row.update(
             p=test.p,
@@ -121,7 +119,7 @@ def _finding_row(
             ci_low=low,
             ci_high=high,
         )
-    row["robot_welch_p"] = _welch_p(keyed, comparison.pair, measure)
+    row["welch_p"] = _welch_p(keyed, comparison.pair, measure)
     return row
 
 

@@ -124,9 +124,9 @@ def _legend(merged: set[str]) -> list[str]:
 
 def to_rich(table: Table, console: Console) -> None:
     """Print ``table`` as a Rich table (and its per-repetition rows), the tests and notes."""
-    console.print(_rich_table(table.frame, table.title))
+    _print_rich(console, table.frame, table.title)
     if table.repetitions is not None:
-        console.print(_rich_table(table.repetitions, REPETITIONS_TITLE))
+        _print_rich(console, table.repetitions, REPETITIONS_TITLE)
     for line in _test_lines(table):
         console.print(line)
     for note in table.notes:
@@ -136,19 +136,44 @@ def to_rich(table: Table, console: Console) -> None:
 REPETITIONS_TITLE = "Per repetition (the unit of replication)"
 
 
+def _print_rich(console: Console, table_frame: pd.DataFrame, title: str) -> None:
+    """A Rich table, or where it cannot fit the console one line per row, "column: value"."""
+    frame, merged = _compact(table_frame)
+    rows = _rows(frame)
+    # Each column needs its header and its widest number or word, a space either side and
+    # a rule; Rich would crop what does not fit, cutting numbers short.
+    needed = 1 + sum(
+        3 + max([len(_SHORT.get(str(c), str(c)))] + [len(w) for r in rows for w in r[i].split()])
+        for i, c in enumerate(frame.columns)
+    )
+    if needed <= console.width:
+        console.print(_rich_table(table_frame, title))
+        return
+    console.print(title)
+    for row in rows:
+        cells = zip(frame.columns, row, strict=True)
+        console.print("- " + "; ".join(f"{_SHORT.get(str(c), str(c))}: {v}" for c, v in cells))
+    for line in _legend(merged):
+        console.print(line)
+
+
 def _rich_table(table_frame: pd.DataFrame, title: str) -> RichTable:
     frame, merged = _compact(table_frame)
     out = RichTable(title=title, caption=" ".join(_legend(merged)) or None)
-    for column in frame.columns:
+    rows = _rows(frame)
+    for index, column in enumerate(frame.columns):
         name = str(column)
         numeric = pd.api.types.is_numeric_dtype(frame[column])
         left = name == "experiment" or not (numeric or name in merged)
         justify: Literal["left", "right"] = "left" if left else "right"
-        # Names and numbers stay whole; "median [q1, q3]" cells and other texts (the
-        # lineage's) may wrap, or a wide table would squeeze other columns to nothing.
+        # Names and numbers stay whole: their column is never narrower than its widest
+        # cell (a narrow terminal would otherwise crop 2.287 to 2.2, a wrong number), and
+        # only their header may wrap. "median [q1, q3]" cells and other texts (the
+        # lineage's) may wrap too, or a wide table would squeeze other columns to nothing.
         whole = name == "experiment" or numeric
-        out.add_column(_SHORT.get(name, name), justify=justify, overflow="fold", no_wrap=whole)
-    for row in _rows(frame):
+        width = max((len(row[index]) for row in rows), default=0) if whole else None
+        out.add_column(_SHORT.get(name, name), justify=justify, overflow="fold", min_width=width)
+    for row in rows:
         out.add_row(*row)
     return out
 

@@ -101,7 +101,7 @@ def per_repetition(
     """One row per experiment and repetition of ``final``: the ``chosen`` robots there.
 
     Columns: ``robots`` (chosen), ``share`` (of the repetition's final robots),
-    ``median_VALUE`` and ``mean_VALUE`` (NaN for a repetition with no chosen robot),
+    ``median`` and ``mean`` of ``value`` (NaN for a repetition with no chosen robot),
     ``faster`` (share of the chosen faster than ``threshold``; left out when None) and
     ``bodies`` (distinct developed bodies among the chosen; ``chosen`` needs a ``body``
     column, see :func:`identities`).
@@ -115,8 +115,8 @@ def per_repetition(
             "repetition": int(everyone["repetition"].iloc[0]),
             "robots": len(mine),
             "share": len(mine) / len(everyone),
-            f"median_{value}": float(values.median()) if len(values) else np.nan,
-            f"mean_{value}": float(values.mean()) if len(values) else np.nan,
+            "median": float(values.median()) if len(values) else np.nan,
+            "mean": float(values.mean()) if len(values) else np.nan,
         }
         if threshold is not None:
             speeds = mine["speed"].astype(float)
@@ -153,14 +153,16 @@ def compare_repetitions(
     pair: tuple[str, str],
     paired: tuple[bool, str],
     seed: int,
+    what: str,
 ) -> RepetitionComparison:
-    """The rank test of ``summary[column]`` (one row per repetition) between ``pair``.
+    """The rank test of ``summary[column]`` (one row per repetition, the ``what`` of it)
+    between ``pair``.
 
     Repetitions without a value are left out (paired: the pair is left out); ``missing``
     says why there is no test when a group keeps none.
     """
     is_paired, basis = paired
-    of = f"{column.replace('_', ' ')} per repetition"
+    of = f"{what} per repetition"
     groups = [
         summary[summary["experiment"] == name].set_index("repetition")[column].dropna()
         for name in pair

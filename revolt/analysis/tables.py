@@ -129,7 +129,7 @@ def _group_table(
     threshold = options.threshold if value == "speed" else None
     summary = per_repetition(final, keyed, value, threshold)
     comparison = compare_repetitions(
-        summary, f"median_{value}", pair, pairing(data, pair), options.seed
+        summary, "median", pair, pairing(data, pair), options.seed, what=f"median {value}"
     )
     warning = clone_warning(keyed, pair)
     notes = (f"warning: {warning}",) if warning else ()
@@ -137,8 +137,8 @@ def _group_table(
     legend = (
         "genotypes, outcomes: how many distinct genotypes and distinct outcomes (every "
         "measure equal) the robots are",
-        f"Per repetition: robots chosen, share: of the repetition's final robots, median and "
-        f"mean {value} of the chosen{faster if threshold is not None else ''}, bodies: "
+        f"Per repetition: robots chosen, share: of the repetition's final robots, median, "
+        f"mean: of the chosen robots' {value}{faster if threshold is not None else ''}, bodies: "
         "distinct developed bodies among them",
     )
     return Table(name, title, frame, welch, notes, summary, comparison, legend)
