@@ -342,6 +342,8 @@ def test_the_report_of_a_small_run_has_no_nan(tiny_evolved_db: Path, tmp_path: P
         assert "NaN" not in page.read_text(), page.name
     for csv in out.glob("*.csv"):
         assert "nan" not in csv.read_text().lower(), csv.name
+    # One repetition each: the findings say why they have no interval.
+    assert "no bootstrap CI: a group has a single repetition" in (out / "findings.md").read_text()
     per_rep = (out / "joints-repetitions.csv").read_text().splitlines()
     assert per_rep[0].startswith("experiment,repetition,robots,share,median,mean,faster")
     assert "Repetition-level test on the median speed" in (out / "report.md").read_text()

@@ -70,9 +70,11 @@ def findings_table(data: AnalysisData, options: TableOptions) -> Table:
     summary = per_repetition_findings(keyed, options.threshold)
     paired = pairing(data, pair)
     rows = []
+    said: dict[str, None] = {}  # what the tests could not give (no CI from one repetition)
     for column, what, measure in FINDINGS:
         comparison = compare_repetitions(summary, column, pair, paired, options.seed, what=what)
         rows.append(_finding_row(column, summary, comparison, keyed, measure))
+        said.update(dict.fromkeys(comparison.test.notes if comparison.test else ()))
     frame = pd.DataFrame(rows)
     a, b = pair
     test = "Wilcoxon signed-rank" if paired[0] else "Mann-Whitney U"
@@ -87,7 +89,7 @@ def findings_table(data: AnalysisData, options: TableOptions) -> Table:
         f"Threshold: {threshold_text(options)}",
     )
     warning = clone_warning(keyed, pair)
-    notes = (f"warning: {warning}",) if warning else ()
+    notes = (*said, *((f"warning: {warning}",) if warning else ()))
     title = "The paper's findings, tested on repetitions (final generation)"
     return Table("findings", title, frame, notes=notes, repetitions=summary, legend=legend)
 

@@ -140,38 +140,34 @@ def _print_rich(console: Console, table_frame: pd.DataFrame, title: str) -> None
     """A Rich table, or where it cannot fit the console one line per row, "column: value"."""
     frame, merged = _compact(table_frame)
     rows = _rows(frame)
-    # Each column needs its header and its widest number or word, a space either side and
-    # a rule; Rich would crop what does not fit, cutting numbers short.
-    needed = 1 + sum(
-        3 + max([len(_SHORT.get(str(c), str(c)))] + [len(w) for r in rows for w in r[i].split()])
-        for i, c in enumerate(frame.columns)
-    )
-    if needed <= console.width:
-        console.print(_rich_table(table_frame, title))
+    headers = [_SHORT.get(str(c), str(c)) for c in frame.columns]
+    # Each column gets its header and its widest number or word (Rich would otherwise fold
+    # headers and crop numbers: 2.287 shown as 2.2), a space either side and a rule.
+    widths = [
+        max([len(header)] + [len(word) for row in rows for word in row[i].split()])
+        for i, header in enumerate(headers)
+    ]
+    if 1 + sum(3 + w for w in widths) <= console.width:
+        console.print(_rich_table(frame, merged, rows, title, widths))
         return
     console.print(title)
     for row in rows:
-        cells = zip(frame.columns, row, strict=True)
-        console.print("- " + "; ".join(f"{_SHORT.get(str(c), str(c))}: {v}" for c, v in cells))
+        cells = zip(headers, row, strict=True)
+        console.print("- " + "; ".join(f"{header}: {value}" for header, value in cells))
     for line in _legend(merged):
         console.print(line)
 
 
-def _rich_table(table_frame: pd.DataFrame, title: str) -> RichTable:
-    frame, merged = _compact(table_frame)
+def _rich_table(
+    frame: pd.DataFrame, merged: set[str], rows: list[list[str]], title: str, widths: list[int]
+) -> RichTable:
     out = RichTable(title=title, caption=" ".join(_legend(merged)) or None)
-    rows = _rows(frame)
-    for index, column in enumerate(frame.columns):
+    for column, width in zip(frame.columns, widths, strict=True):
         name = str(column)
         numeric = pd.api.types.is_numeric_dtype(frame[column])
         left = name == "experiment" or not (numeric or name in merged)
         justify: Literal["left", "right"] = "left" if left else "right"
-        # Names and numbers stay whole: their column is never narrower than its widest
-        # cell (a narrow terminal would otherwise crop 2.287 to 2.2, a wrong number), and
-        # only their header may wrap. "median [q1, q3]" cells and other texts (the
-        # lineage's) may wrap too, or a wide table would squeeze other columns to nothing.
-        whole = name == "experiment" or numeric
-        width = max((len(row[index]) for row in rows), default=0) if whole else None
+        # "median [q1, q3]" cells and other texts (the lineage's) may wrap between words.
         out.add_column(_SHORT.get(name, name), justify=justify, overflow="fold", min_width=width)
     for row in rows:
         out.add_row(*row)
