@@ -19,6 +19,7 @@ from revolt.config import ExperimentConfig
 from revolt.errors import ConfigError, RevoltError
 from revolt.executors import EvalTask, Executor, evaluate_tasks
 from revolt.genotype import Genotype, random_genotype, to_json
+from revolt.measures import is_valid
 from revolt.sim.job import refused
 
 PAPER_RATIO = 10.0 / 12.0  # the paper's capacity over the mean use of a maximum-size robot
@@ -115,7 +116,7 @@ def calibrate(config: ExperimentConfig, samples: int, seed: int, executor: Execu
     )
     tasks = [EvalTask.of(unlimited, to_json(g)) for g in genotypes]
     outcomes = evaluate_tasks(tasks, executor)
-    valid = [o for o in outcomes if o.valid]
+    valid = [o for o in outcomes if is_valid(o)]
     if not valid:
         raise RevoltError("every calibration run failed; see the simulation settings")
     return Calibration(

@@ -22,9 +22,10 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from revolt.errors import RevoltError
+from revolt.errors import ConfigError, RevoltError
 
 __all__ = [
+    "BEST_BY",
     "FLAG_MEASURES",
     "FLOAT_MEASURES",
     "MEASURE_NAMES",
@@ -33,6 +34,7 @@ __all__ = [
     "Measures",
     "MeasuresLike",
     "Pose",
+    "best_robot",
     "is_valid",
     "quartiles",
     "valid_mask",
@@ -173,6 +175,39 @@ def valid_mask(measures: Sequence[MeasuresLike] | Any) -> npt.NDArray[np.bool_]:
         [m.remaining_charge for m in items],
         [m.energy for m in items],
     )
+
+
+#: What "the best robot" may be best by: its speed or its remaining charge.
+BEST_BY = ("speed", "charge")
+
+
+def best_robot(
+    ids: Sequence[str], measures: Sequence[MeasuresLike] | Any, by: str = "speed"
+) -> str | None:
+    """The id of the best valid robot among ``ids`` (their measures, or a frame of measure
+    columns in the same order), or None if none is valid.
+
+    ``by`` is ``speed`` (ties broken by the higher remaining charge) or ``charge`` (ties
+    broken by the higher speed); remaining ties go to the smallest id. Validity is
+    :func:`is_valid`'s.
+    """
+    if by not in BEST_BY:
+        raise ConfigError("by", f"one of {', '.join(BEST_BY)} (got {by!r})")
+    mask = valid_mask(measures)
+    if hasattr(measures, "columns"):
+        frame: Any = measures
+        speeds, charges = frame["speed"].tolist(), frame["remaining_charge"].tolist()
+    else:
+        speeds = [m.speed for m in measures]
+        charges = [m.remaining_charge for m in measures]
+    keyed = zip(ids, speeds, charges, mask, strict=True)
+    candidates = [
+        (-float(speed), -float(charge), str(robot)) if by == "speed"
+        else (-float(charge), -float(speed), str(robot))
+        for robot, speed, charge, ok in keyed
+        if ok
+    ]  # fmt: skip
+    return min(candidates)[2] if candidates else None
 
 
 def quartiles(values: Iterable[float]) -> dict[str, float | None]:

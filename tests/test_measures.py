@@ -103,7 +103,7 @@ def test_sim_settings_defaults_follow_the_paper() -> None:
         ("control_hz", 1000.0, "control_hz: must be at most 1 / timestep = 200 Hz"),
         ("sample_hz", 0.0, "sample_hz"),
         ("capacity", 0.0, "capacity"),
-        ("power", "braking", "power: must be 'positive' or 'absolute'"),
+        ("power", "braking", "power: must be one of 'positive', 'absolute', 'original'"),
         ("solver_iterations", 2.5, "solver_iterations: must be an integer"),
         ("solver_iterations", 0, "solver_iterations"),
         ("friction", -0.1, "friction"),

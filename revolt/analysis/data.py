@@ -14,6 +14,7 @@ import pandas as pd
 
 from revolt.config import ExperimentConfig
 from revolt.errors import ConfigError, UsageError
+from revolt.measures import best_robot
 
 POPULATION_COLUMNS = (
     "experiment",
@@ -117,22 +118,14 @@ def final_generation(data: AnalysisData, generation: int | None = None) -> pd.Da
 
 
 def best_final_robot(data: AnalysisData, experiment: str) -> str:
-    """The fastest valid robot of the experiment's final generation (all repetitions).
-
-    Ties go to the higher remaining charge, then to the smaller id, as in
-    ``revolt replay --best``.
-    """
+    """The fastest valid robot of the experiment's final generation (all repetitions), by
+    the rule of ``revolt replay --best`` (:func:`revolt.measures.best_robot`)."""
     final = final_generation(data)
     rows = final[final["experiment"] == experiment]
-    if "valid" in rows.columns:
-        rows = rows[rows["valid"].astype(bool)]
-    rows = rows.dropna(subset=["speed", "remaining_charge"])
-    if rows.empty:
+    chosen = best_robot(rows["robot_id"].tolist(), rows, "speed")
+    if chosen is None:
         raise UsageError(f"experiment {experiment} has no valid robot in its final generation")
-    ranked = rows.sort_values(
-        ["speed", "remaining_charge", "robot_id"], ascending=[False, False, True]
-    )
-    return str(ranked["robot_id"].iloc[0])
+    return chosen
 
 
 def battery_experiment(data: AnalysisData, name: str | None = None) -> str | None:

@@ -27,8 +27,8 @@ from revolt.sim.engine import (
 )
 from revolt.sim.episode import euler_angles
 from revolt.sim.job import Job
-from revolt.sim.measures import balance, exploit, failed, speed_cm_s
 from revolt.sim.recording import Camera, ControlState, Frame, Recorder, Scene
+from revolt.sim.scoring import balance, exploit, failed, speed_cm_s
 from revolt.sim.settings import SimSettings
 
 __all__ = [

@@ -23,7 +23,7 @@ import numpy.typing as npt
 from revolt.brain import Brain
 from revolt.errors import RevoltError
 from revolt.measures import Measures, Pose
-from revolt.sim.measures import completed, exploit, failed
+from revolt.sim.scoring import completed, exploit, failed
 from revolt.sim.settings import SimSettings
 
 __all__ = [

@@ -13,7 +13,7 @@ from revolt.brain import Brain
 from revolt.errors import RevoltError
 from revolt.measures import Measures
 from revolt.sim.collisions import first_overlap
-from revolt.sim.measures import failed
+from revolt.sim.scoring import failed
 from revolt.sim.settings import SimSettings
 
 __all__ = ["Job", "refused"]

@@ -36,7 +36,7 @@ from revolt.measures import Measures, Pose
 from revolt.sim.battery import block_meter, update_drain
 from revolt.sim.episode import End, Targets, Tilts, Watch, euler_angles, outcome, servo_velocities
 from revolt.sim.job import Job, refused
-from revolt.sim.mujoco_model import Robot, compile_robot
+from revolt.sim.mujoco_model import MujocoRobot, compile_robot
 from revolt.sim.mujoco_scene import MujocoScene, core_pose
 from revolt.sim.recording import ControlState, Recorder
 
@@ -120,7 +120,9 @@ class _Block:
 class _Episode:
     """One run's state: the data, the buffers of a block, the battery and the samples."""
 
-    def __init__(self, robot: Robot, job: Job, recorder: Recorder | None, stepped: bool) -> None:
+    def __init__(
+        self, robot: MujocoRobot, job: Job, recorder: Recorder | None, stepped: bool
+    ) -> None:
         s = job.settings
         self.robot, self.settings, self.recorder, self.stepped = robot, s, recorder, stepped
         self.targets = Targets(job.brain, s, robot.joints)

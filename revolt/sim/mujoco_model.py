@@ -52,7 +52,14 @@ from revolt.errors import RevoltError
 from revolt.sim.episode import GRAVITY
 from revolt.sim.settings import SimSettings
 
-__all__ = ["POSITION_BANDWIDTH", "REFERENCE_INERTIA", "Robot", "Servo", "compile_robot", "servos"]
+__all__ = [
+    "POSITION_BANDWIDTH",
+    "REFERENCE_INERTIA",
+    "MujocoRobot",
+    "Servo",
+    "compile_robot",
+    "servos",
+]
 
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.intp]
@@ -109,7 +116,7 @@ class Servo:
 
 
 @dataclass(frozen=True)
-class Robot:
+class MujocoRobot:
     """A robot compiled for MuJoCo and where an episode finds its parts.
 
     ``angles`` and ``dofs`` index ``qpos`` and ``qvel`` for each hinge in joint order;
@@ -172,7 +179,7 @@ def servos(urdf: str) -> list[Servo]:
     return [named[k] for k in range(len(named))]
 
 
-def compile_robot(urdf: str, settings: SimSettings, visual: bool = False) -> Robot:
+def compile_robot(urdf: str, settings: SimSettings, visual: bool = False) -> MujocoRobot:
     """Compile ``urdf`` with a free core, the settings' servos, physics and ground.
 
     ``visual`` adds what only a picture needs (a light, a checkered ground, a larger
@@ -203,7 +210,7 @@ def _shared(settings: SimSettings) -> bool:
     return settings.servo == "velocity" and settings.mujoco_reference == "shared"
 
 
-def _robot(model: mujoco.MjModel, hinges: list[Servo], settings: SimSettings) -> Robot:
+def _robot(model: mujoco.MjModel, hinges: list[Servo], settings: SimSettings) -> MujocoRobot:
     ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, s.name) for s in hinges]
     references = []
     shared = _shared(settings) and bool(hinges)
@@ -218,7 +225,7 @@ def _robot(model: mujoco.MjModel, hinges: list[Servo], settings: SimSettings) ->
     coefficients = [model.tendon_adr[k] + 1 for k in range(len(hinges))] if shared else []
     damping = [s.damping if settings.servo == "position" else 0.0 for s in hinges]
     core = int(model.jnt_bodyid[0])  # the free joint, added first
-    return Robot(
+    return MujocoRobot(
         model=model,
         servo=settings.servo,
         angles=np.array([model.jnt_qposadr[i] for i in ids], dtype=np.intp),

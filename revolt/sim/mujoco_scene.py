@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from revolt.errors import RevoltError
 from revolt.measures import Pose
-from revolt.sim.mujoco_model import Robot, compile_robot
+from revolt.sim.mujoco_model import MujocoRobot, compile_robot
 from revolt.sim.recording import Camera, Frame
 from revolt.sim.settings import SimSettings
 
@@ -50,7 +50,7 @@ def core_pose(centre: tuple[float, float, float], qpos: Array) -> Pose:
 class MujocoScene:
     """A read-only view of a MuJoCo run for recorders (:class:`revolt.sim.Scene`)."""
 
-    def __init__(self, robot: Robot, urdf: str, settings: SimSettings) -> None:
+    def __init__(self, robot: MujocoRobot, urdf: str, settings: SimSettings) -> None:
         self.robot = robot
         self.urdf = urdf
         self.settings = settings

@@ -4,7 +4,7 @@
 for the API the experiment driver and the analysis use.
 """
 
-from revolt.store.engine import DEFAULT_CONNECT_TIMEOUT, sqlite_file
+from revolt.store.connection import DEFAULT_CONNECT_TIMEOUT, sqlite_file
 from revolt.store.lease import DEFAULT_STALE_AFTER, Lease, Owner
 from revolt.store.models import APPLICATION, SCHEMA_VERSION
 from revolt.store.records import (

@@ -28,15 +28,17 @@ from revolt import __version__
 from revolt.config import ExperimentConfig
 from revolt.errors import ConfigError, RevoltError, StoreError, UsageError
 from revolt.measures import (
+    BEST_BY,
     FLAG_MEASURES,
     FLOAT_MEASURES,
     MEASURE_NAMES,
     Measures,
+    best_robot,
     quartiles,
     valid_mask,
 )
 from revolt.store import frames, lease
-from revolt.store.engine import DEFAULT_CONNECT_TIMEOUT, Engines, connect, database_error
+from revolt.store.connection import DEFAULT_CONNECT_TIMEOUT, Engines, connect, database_error
 from revolt.store.lease import DEFAULT_STALE_AFTER, Heartbeat, Lease, Owner
 from revolt.store.models import (
     EvaluationModel,
@@ -60,7 +62,6 @@ __all__ = ["BEST_BY", "DEFAULT_DATABASE", "Store", "open_store"]
 
 DEFAULT_DATABASE = "results.db"
 #: What :meth:`Store.best_robot` can rank by; the other objective breaks ties.
-BEST_BY = ("speed", "charge")
 _MAX_SEED = 2**63 - 1
 
 
@@ -361,12 +362,9 @@ class Store:
             )
 
     def best_robot(self, experiment: str | None = None, by: str = "speed") -> str:
-        """The id of the top robot of the last generation of every repetition.
-
-        ``by`` is ``speed`` (ties broken by remaining charge) or ``charge`` (ties broken
-        by speed); remaining ties go to the smallest id. ``experiment`` may be left out
-        only when the database holds a single experiment. Invalid robots never win.
-        """
+        """The id of the best robot (:func:`revolt.measures.best_robot`) of the last
+        generation of every repetition. ``experiment`` may be left out only when the
+        database holds a single experiment."""
         if by not in BEST_BY:
             raise ConfigError("by", f"one of {', '.join(BEST_BY)} (got {by!r})")
         found = self._chosen_experiment(experiment)
@@ -375,19 +373,12 @@ class Store:
             last = self.last_generation(run.id)
             if last is not None:
                 members.extend(last[1])
-        mask = valid_mask([row.measures for row in members])
-        ranked = [row for row, ok in zip(members, mask, strict=True) if ok]
-        if not ranked:
+        chosen = best_robot([row.id for row in members], [row.measures for row in members], by)
+        if chosen is None:
             raise UsageError(
                 f"experiment {found.name!r} has no valid robot in a stored last generation"
             )
-        primary, secondary = ("speed", "remaining_charge")
-        if by == "charge":
-            primary, secondary = secondary, primary
-        ranked.sort(
-            key=lambda r: (-getattr(r.measures, primary), -getattr(r.measures, secondary), r.id)
-        )
-        return ranked[0].id
+        return chosen
 
     def _chosen_experiment(self, name: str | None) -> ExperimentRecord:
         if name is not None:

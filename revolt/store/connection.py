@@ -1,4 +1,5 @@
-"""Opening a database safely: recognise revolt's files, refuse everything else untouched.
+"""The database connection (SQLAlchemy's engines): recognise revolt's files, refuse
+everything else untouched.
 
 A plain path is a SQLite file; anything with ``://`` is a SQLAlchemy URL. Before anything
 is written, the database is inspected (a SQLite file read-only): a file that is not SQLite,

@@ -1,4 +1,4 @@
-"""The pure functions that turn what the simulation saw into :class:`Measures`."""
+"""Scoring a run: the pure functions that turn what a simulation saw into Measures."""
 
 from __future__ import annotations
 
