@@ -14,6 +14,7 @@ from revolt.analysis.data import (
     require_pair,
     select_experiments,
 )
+from revolt.analysis.entries import ReportResult
 from revolt.analysis.figures import (
     FIGURE_FORMATS,
     FIGURES,
@@ -41,7 +42,7 @@ from revolt.analysis.render import (
     to_markdown,
     to_rich,
 )
-from revolt.analysis.report import REPORT_FORMATS, ReportResult, write_report
+from revolt.analysis.report import REPORT_FORMATS, write_report
 from revolt.analysis.stats import WelchResult, quartile_summary, welch_test
 from revolt.analysis.tables import GENERATION_TABLES, TABLES, Table, TableOptions, make_table
 from revolt.analysis.videos import (

@@ -14,8 +14,7 @@ from html import escape
 from pathlib import Path
 
 from revolt.analysis.data import AnalysisData
-from revolt.analysis.render import to_html
-from revolt.analysis.report import (
+from revolt.analysis.entries import (
     FigureEntry,
     ReportResult,
     TableEntry,
@@ -23,6 +22,7 @@ from revolt.analysis.report import (
     overview,
     video_line,
 )
+from revolt.analysis.render import to_html
 from revolt.analysis.videos import Video
 
 MIME = {".png": "image/png", ".svg": "image/svg+xml", ".gif": "image/gif", ".mp4": "video/mp4"}

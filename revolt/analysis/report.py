@@ -8,12 +8,18 @@ video embedded, see :mod:`revolt.analysis.html`).
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
-from revolt.analysis.data import AnalysisData, experiment_config
+from revolt.analysis.data import AnalysisData
+from revolt.analysis.entries import (
+    FigureEntry,
+    ReportResult,
+    TableEntry,
+    config_text,
+    overview,
+    video_line,
+)
 from revolt.analysis.figures import (
     FIGURE_FORMATS,
     FIGURES,
@@ -22,9 +28,10 @@ from revolt.analysis.figures import (
     make_figure,
     save_figure,
 )
+from revolt.analysis.html import render_html
 from revolt.analysis.render import to_csv, to_markdown
 from revolt.analysis.tables import TABLES, Table, TableOptions, make_table
-from revolt.analysis.videos import RecordLookup, Video, VideoSettings, render_videos, video_subjects
+from revolt.analysis.videos import RecordLookup, VideoSettings, render_videos, video_subjects
 from revolt.errors import ConfigError, UsageError
 from revolt.outputs import Outputs
 
@@ -33,42 +40,6 @@ HTML_NAME = "report.html"
 #: ``html`` writes its figures as PNG, the others name the figures' format.
 REPORT_FORMATS = (*FIGURE_FORMATS, "html")
 EMBEDDABLE = ("png", "svg")  # formats a Markdown viewer shows inline
-
-
-@dataclass(frozen=True)
-class FigureEntry:
-    """A written figure: its image, the CSV of what it plots, and notes."""
-
-    name: str
-    caption: str
-    image: Path
-    table: Path
-    notes: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True)
-class TableEntry:
-    """A written table (as shown on the page) and its full CSV."""
-
-    name: str
-    table: Table
-    csv: Path
-
-
-@dataclass
-class ReportResult:
-    """What the report wrote and what it left out (name -> reason).
-
-    ``video_time`` is the wall time (s) spent rendering videos, None when none were asked.
-    """
-
-    path: Path
-    written: list[Path] = field(default_factory=list)
-    skipped: dict[str, str] = field(default_factory=dict)
-    figures: list[FigureEntry] = field(default_factory=list)
-    tables: list[TableEntry] = field(default_factory=list)
-    videos: list[Video] = field(default_factory=list)
-    video_time: float | None = None
 
 
 def write_report(
@@ -107,12 +78,7 @@ def write_report(
     _write_tables(data, out, table_options or TableOptions(), result, outputs)
     if records is not None:
         _write_videos(data, out, records, video_settings, result, outputs)
-    if html:
-        from revolt.analysis.html import render_html  # it builds on this module's entries
-
-        text = render_html(data, result, source)
-    else:
-        text = _markdown(data, result, source, fmt)
+    text = render_html(data, result, source) if html else _markdown(data, result, source, fmt)
     outputs.write_text(result.path, text, "html" if html else "md")
     return result
 
@@ -204,46 +170,6 @@ def _short(table: Table) -> Table:
     last = frame.groupby("experiment")["generation"].transform("max")
     title = f"{table.title}, final generation (all generations in the CSV)"
     return replace(table, title=title, frame=frame[frame["generation"] == last])
-
-
-def overview(data: AnalysisData) -> list[dict[str, Any]]:
-    """One row per experiment: formulation, seed, repetitions, generations, final robots."""
-    pop = data.population
-    rows = []
-    for name in data.experiments:
-        mine = pop[pop["experiment"] == name]
-        rows.append(
-            {
-                "experiment": name,
-                "formulation": str(mine["formulation"].iloc[0]),
-                "seed": _seed(data, name),
-                "repetitions": int(mine["repetition"].nunique()),
-                "generations": int(mine["generation"].nunique()),
-                "final robots": int((mine["generation"] == mine["generation"].max()).sum()),
-            }
-        )
-    return rows
-
-
-def _seed(data: AnalysisData, name: str) -> Any:
-    config = experiment_config(data, name)
-    return "?" if config is None else config.seed
-
-
-def config_text(data: AnalysisData, name: str) -> str | None:
-    """The experiment's stored config as indented JSON, or None when none was stored."""
-    config = experiment_config(data, name)
-    if config is None:
-        return None
-    return json.dumps(config.science_dict(), indent=2, sort_keys=True)
-
-
-def video_line(video: Video) -> str:
-    """What a video shows, in one line: id, measures, simulated time."""
-    return (
-        f"Robot {video.robot_id}: {video.speed:.2f} cm/s, {video.remaining_charge:.2f} J "
-        f"remaining, {video.joints} joints; the first {video.seconds:g} s of its evaluation."
-    )
 
 
 # --- Markdown ------------------------------------------------------------------------------
