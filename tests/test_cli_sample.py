@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pybullet as pb
 from click.testing import CliRunner
+from PIL import Image
 
 from revolt.body import DESCRIPTOR_NAMES, BodySettings, develop
 from revolt.cli import cli
@@ -51,6 +52,7 @@ def test_writes_urdf_and_png(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     data = png.read_bytes()
     assert data.startswith(PNG_MAGIC) and len(data) > 500
+    assert result.output.splitlines()[-2:] == [f"wrote urdf: {urdf}", f"wrote image: {png}"]
     client = pb.connect(pb.DIRECT)
     try:
         body_id = pb.loadURDF(str(urdf), physicsClientId=client)
@@ -85,3 +87,20 @@ def test_negative_seed_is_a_usage_error() -> None:
     assert result.exit_code == 2
     assert "--seed" in result.output and ">=0" in result.output.replace(" ", "")
     assert "Traceback" not in result.output
+
+
+def test_the_drawing_takes_a_dpi_and_a_vector_format(tmp_path: Path) -> None:
+    sizes = {}
+    for dpi in (50, 100):
+        png = tmp_path / f"robot-{dpi}.png"
+        args = ["sample", "--seed", "3", "--png", str(png), "--dpi", str(dpi)]
+        assert CliRunner().invoke(cli, args).exit_code == 0
+        with Image.open(png) as picture:
+            sizes[dpi] = picture.size
+    assert sizes[100] == (2 * sizes[50][0], 2 * sizes[50][1])
+    for suffix, magic in ((".svg", b"<?xml"), (".pdf", b"%PDF")):
+        path = tmp_path / f"robot{suffix}"
+        result = CliRunner().invoke(cli, ["sample", "--seed", "3", "--image", str(path), "--json"])
+        assert result.exit_code == 0, result.output
+        assert path.read_bytes().startswith(magic)
+        assert json.loads(result.output)["files"] == {"image": str(path)}

@@ -2,7 +2,15 @@
 
 from revolt.body.descriptors import DESCRIPTOR_NAMES, descriptors
 from revolt.body.develop import Body, Module, Robot, develop
-from revolt.body.draw import draw_body, save_body_png
+from revolt.body.draw import (
+    DRAWING_FORMATS,
+    add_key,
+    body_figure,
+    draw_body,
+    drawing_format,
+    key_handles,
+    save_body,
+)
 from revolt.body.modules import (
     BRICK,
     CORE,
@@ -20,6 +28,7 @@ __all__ = [
     "BRICK",
     "CORE",
     "DESCRIPTOR_NAMES",
+    "DRAWING_FORMATS",
     "HINGE",
     "HINGE_EFFORT",
     "HINGE_LIMIT",
@@ -30,9 +39,13 @@ __all__ = [
     "BodySettings",
     "Module",
     "Robot",
+    "add_key",
+    "body_figure",
     "descriptors",
     "develop",
     "draw_body",
-    "save_body_png",
+    "drawing_format",
+    "key_handles",
+    "save_body",
     "to_urdf",
 ]

@@ -2,7 +2,8 @@
 
 Each module is drawn in its grid cell; a hinge is a narrower bar along its facing, solid
 for a horizontal hinge and hatched for a vertical one. Thin lines join parent and child.
-A touch sensor, which takes no cell, is a small grey tab on its parent's face.
+A touch sensor, which takes no cell, is a small grey tab on its parent's face. Written
+drawings carry a key to all of it (:func:`add_key`).
 """
 
 from __future__ import annotations
@@ -11,12 +12,15 @@ from pathlib import Path
 from typing import Any
 
 from matplotlib.figure import Figure
-from matplotlib.patches import Rectangle
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch, Rectangle
 
 from revolt.body.develop import Body, Module
 from revolt.body.modules import BRICK, CORE, HINGE, SENSOR
 
 FACE_COLOURS = {CORE: "#f5c400", BRICK: "#1f4fd8", HINGE: "#d62020", SENSOR: "#8c8c8c"}
+#: The formats a drawing can be written in (by the file's suffix); svg and pdf are vector.
+DRAWING_FORMATS = ("png", "svg", "pdf")
 #: Footprint of each kind in cells (along the facing, across it).
 FOOTPRINT = {CORE: (0.9, 0.9), BRICK: (0.8, 0.8), HINGE: (0.8, 0.45), SENSOR: (0.12, 0.4)}
 
@@ -61,8 +65,55 @@ def _patch(module: Module, body: Body) -> Rectangle:
     )
 
 
-def save_body_png(body: Body, path: str | Path, *, size: float = 3.0, dpi: int = 100) -> None:
-    """Write a drawing of ``body`` to a PNG file (``size`` inches square)."""
-    figure = Figure(figsize=(size, size), dpi=dpi)
+def key_handles() -> list[Any]:
+    """Legend entries for what a drawing shows: each kind of module and the links."""
+
+    def box(label: str, kind: str, hatch: str | None = None) -> Patch:
+        return Patch(facecolor=FACE_COLOURS[kind], edgecolor="black", hatch=hatch, label=label)
+
+    return [
+        box("core", CORE),
+        box("brick", BRICK),
+        box("hinge, horizontal", HINGE),
+        box("hinge, vertical", HINGE, "////"),
+        box("touch sensor", SENSOR),
+        Line2D([], [], color="#444444", linewidth=0.8, label="parent-child link"),
+    ]
+
+
+def add_key(figure: Figure, columns: int = 3) -> None:
+    """The key to the module colours, hatching and sensors, along the figure's bottom."""
+    figure.legend(
+        handles=key_handles(), loc="outside lower center", ncols=columns, fontsize=7, frameon=False
+    )
+
+
+def body_figure(
+    body: Body, *, title: str | None = None, dpi: int = 100, size: float = 3.5
+) -> Figure:
+    """A figure of ``body`` (``size`` inches wide) with its title and the key below it."""
+    figure = Figure(figsize=(size, size + 0.6), dpi=dpi, layout="constrained")
     draw_body(body, figure.add_subplot())
-    figure.savefig(Path(path), format="png")
+    if title is not None:
+        figure.suptitle(title, fontsize=9)
+    add_key(figure, columns=2)
+    return figure
+
+
+def save_body(
+    body: Body,
+    path: str | Path,
+    *,
+    title: str | None = None,
+    fmt: str = "png",
+    dpi: int = 100,
+    size: float = 3.5,
+) -> None:
+    """Write :func:`body_figure` to ``path`` as ``fmt`` (png, svg or pdf)."""
+    body_figure(body, title=title, dpi=dpi, size=size).savefig(Path(path), format=fmt, dpi=dpi)
+
+
+def drawing_format(path: str | Path) -> str:
+    """The format a drawing at ``path`` is written in, from its suffix (png by default)."""
+    suffix = Path(path).suffix.lower().lstrip(".")
+    return suffix if suffix in DRAWING_FORMATS else "png"

@@ -104,3 +104,14 @@ def wide_option(func: F) -> F:
 def print_json(data: Any) -> None:
     """Print ``data`` as one JSON document (keys sorted, so outputs diff cleanly)."""
     click.echo(json.dumps(data, sort_keys=True))
+
+
+def dpi_option(func: F) -> F:
+    """``--dpi N``: the resolution of the pictures a command draws (vector files scale)."""
+    return click.option(
+        "--dpi",
+        type=click.IntRange(min=10, max=1200),
+        default=150,
+        show_default=True,
+        help="Resolution of drawn pictures, dots per inch (svg and pdf are vector).",
+    )(func)

@@ -12,8 +12,15 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from revolt.body import save_body_png, to_urdf
-from revolt.cli.options import db_option, force_option, json_option, open_db, outputs_for
+from revolt.body import drawing_format, save_body, to_urdf
+from revolt.cli.options import (
+    db_option,
+    dpi_option,
+    force_option,
+    json_option,
+    open_db,
+    outputs_for,
+)
 from revolt.cli.parsing import flags_for, parse_size, require_display
 from revolt.errors import RevoltError, UsageError
 from revolt.replay import (
@@ -68,7 +75,14 @@ class _ReplayCommand(click.Command):
 )
 @json_option
 @click.option("--urdf", "urdf_path", type=_PATH, help="Write the robot's URDF here.")
-@click.option("--png", "png_path", type=_PATH, help="Write its top-down drawing here.")
+@click.option(
+    "--png",
+    "--image",
+    "png_path",
+    type=_PATH,
+    help="Write its top-down drawing, titled and with a key: png, or svg or pdf by suffix.",
+)
+@dpi_option
 @click.option("--trajectory", "trajectory_path", type=_PATH, help="Write a CSV per control step.")
 @click.option("--video", "video_path", type=_PATH, help="Render the run to an .mp4 or .gif.")
 @click.option("--fps", type=float, default=10.0, show_default=True, help="Video frames per s.")
@@ -93,6 +107,7 @@ def replay(
     gui: bool,
     duration: float | None,
     force: bool,
+    dpi: int,
 ) -> None:
     """Re-simulate a stored robot and check that it reproduces its stored measures.
 
@@ -133,7 +148,7 @@ def replay(
                 for what, (path, kind) in targets.items()
             }
             trajectory, recorders = _recorders(prepared, temporary, fps, frame_size)
-            _write_files(prepared, temporary)
+            _write_files(prepared, temporary, dpi)
             if gui:
                 recorders.append(_viewer(prepared))
             result = prepared.run(recorders)
@@ -168,7 +183,7 @@ def _targets(
     if urdf is not None:
         targets["urdf"] = (urdf, "urdf")
     if png is not None:
-        targets["png"] = (png, "png")
+        targets["png"] = (png, drawing_format(png))
     if trajectory is not None:
         targets["trajectory"] = (trajectory, "csv")
     if video is not None:
@@ -188,12 +203,14 @@ def _check_choice(robot_id: str | None, best: bool, experiment: str | None, by: 
         raise UsageError("--experiment and --by choose the robot for --best; add --best")
 
 
-def _write_files(prepared: PreparedReplay, temporary: dict[str, Path]) -> None:
+def _write_files(prepared: PreparedReplay, temporary: dict[str, Path], dpi: int) -> None:
     robot, name = prepared.robot, prepared.record.row.id
     if "urdf" in temporary:
         temporary["urdf"].write_text(to_urdf(robot, name=name), encoding="utf-8")
     if "png" in temporary:
-        save_body_png(robot.body, temporary["png"])
+        # The temporary name keeps the target's suffix, so the suffix gives the format.
+        image = temporary["png"]
+        save_body(robot.body, image, title=name, fmt=drawing_format(image), dpi=dpi)
 
 
 def _recorders(

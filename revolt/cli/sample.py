@@ -12,8 +12,8 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from revolt.body import BodySettings, Robot, descriptors, save_body_png, to_urdf
-from revolt.cli.options import force_option, json_option, outputs_for
+from revolt.body import BodySettings, Robot, descriptors, drawing_format, save_body, to_urdf
+from revolt.cli.options import dpi_option, force_option, json_option, outputs_for
 from revolt.cli.parsing import flags_for
 from revolt.config import load_config
 from revolt.errors import UsageError
@@ -48,10 +48,12 @@ def describe(robot: Robot) -> dict[str, Any]:
 )
 @click.option(
     "--png",
+    "--image",
     "png_path",
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Write a drawing here.",
+    help="Write a drawing with its title and key here: png, or svg or pdf (vector) by suffix.",
 )
+@dpi_option
 @click.option(
     "--evaluate",
     "run_evaluation",
@@ -80,8 +82,11 @@ def sample(
     profile: str,
     experiment: str | None,
     force: bool,
+    dpi: int,
 ) -> None:
     """Develop a random robot and print its descriptors.
+
+    Every file written is printed (with --json, listed under "files").
 
     Example: revolt sample --seed 3 --json --urdf robot.urdf --png robot.png
 
@@ -92,7 +97,8 @@ def sample(
     if duration is not None and not run_evaluation:
         raise UsageError("--duration only applies with --evaluate")
     outputs = outputs_for(None, force)
-    for path, kind in ((urdf_path, "urdf"), (png_path, "png")):
+    image_format = drawing_format(png_path) if png_path is not None else "png"
+    for path, kind in ((urdf_path, "urdf"), (png_path, image_format)):
         if path is not None:
             outputs.check(path, kind)
     settings, limits, simulation = _settings(config_path, profile, experiment)
@@ -105,16 +111,27 @@ def sample(
     report = describe(robot)
     if run_evaluation:
         report.update(_measures(task, robot, with_pose=as_json))
+    files: dict[str, str] = {}
     if urdf_path is not None:
         urdf = to_urdf(robot, name=f"sample{seed}")
         outputs.write_with(urdf_path, "urdf", lambda path: path.write_text(urdf, encoding="utf-8"))
+        files["urdf"] = str(urdf_path)
     if png_path is not None:
-        outputs.write_with(png_path, "png", lambda path: save_body_png(robot.body, path))
+        joints, bricks = int(report["joints"]), int(report["bricks"])
+        title = f"revolt sample --seed {seed}: {joints} joints, {bricks} bricks"
+
+        def draw(path: Path) -> None:
+            save_body(robot.body, path, title=title, fmt=image_format, dpi=dpi)
+
+        outputs.write_with(png_path, image_format, draw)
+        files["image"] = str(png_path)
     if as_json:
         report["genotype"] = json.loads(to_json(genotype))
-        click.echo(json.dumps(report, sort_keys=True))
-    else:
-        _print_table(seed, report)
+        click.echo(json.dumps({**report, "files": files}, sort_keys=True))
+        return
+    _print_table(seed, report)
+    for kind, written in files.items():
+        click.echo(f"wrote {kind}: {written}")
 
 
 def _settings(
