@@ -9,11 +9,13 @@ from pathlib import Path
 import pandas as pd
 import pytest
 from click.testing import CliRunner, Result
+from PIL import Image
 from test_analysis import synthetic_generations, synthetic_population
 from test_analysis_db import fill_database
 
-from revolt.analysis import FIGURES, TABLES
+from revolt.analysis import FIGURES, TABLES, load_analysis, make_figure
 from revolt.cli import cli
+from revolt.store import open_store
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -263,3 +265,30 @@ def test_json_is_the_one_machine_readable_flag(database: Path, tmp_path: Path) -
 def test_every_command_that_prints_data_takes_json(command: str) -> None:
     result = CliRunner().invoke(cli, [command, "--help"])
     assert result.exit_code == 0 and "--json" in result.output
+
+
+def test_dpi_sets_the_resolution_and_svg_is_vector(database: Path, tmp_path: Path) -> None:
+    sizes = {}
+    for dpi in (40, 80):
+        out = tmp_path / f"speed-{dpi}.png"
+        args = ["analyze", "--db", str(database), "--figure", "speed", "--out", str(out)]
+        result = CliRunner().invoke(cli, [*args, "--dpi", str(dpi)])
+        assert result.exit_code == 0, result.output
+        with Image.open(out) as picture:
+            sizes[dpi] = picture.size
+    assert sizes[80] == (2 * sizes[40][0], 2 * sizes[40][1])
+    svg = tmp_path / "speed.svg"
+    args = ["analyze", "--db", str(database), "--figure", "speed", "--out", str(svg)]
+    assert CliRunner().invoke(cli, args).exit_code == 0
+    assert "<svg" in svg.read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("name", ["bodies", "lineage"])
+def test_drawings_of_bodies_have_a_title_and_a_key(tiny_evolved_db: Path, name: str) -> None:
+    with open_store(tiny_evolved_db) as store:
+        result = make_figure(name, load_analysis(store))
+    assert result.figure.get_suptitle()
+    [key] = result.figure.legends
+    labels = [text.get_text() for text in key.get_texts()]
+    assert labels[:5] == ["core", "brick", "hinge, horizontal", "hinge, vertical", "touch sensor"]
+    assert ("line of descent" in labels) == (name == "lineage")

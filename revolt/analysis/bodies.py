@@ -9,7 +9,7 @@ from typing import Any
 import pandas as pd
 from matplotlib.figure import Figure
 
-from revolt.body import Robot, draw_body
+from revolt.body import Robot, add_key, draw_body
 from revolt.config import ExperimentConfig
 from revolt.errors import UsageError
 from revolt.executors import EvalTask
@@ -36,9 +36,13 @@ def draw_front(
         raise UsageError("figure bodies: no final-generation robots to draw")
     columns = min(COLUMNS, max(int((front["experiment"] == n).sum()) for n in names))
     heights = [math.ceil(int((front["experiment"] == n).sum()) / columns) for n in names]
+    # Room for the figure's title and the key below the blocks.
     fig = Figure(
-        figsize=(1.6 * columns, 1.9 * sum(heights) + 0.5 * len(names)), layout="constrained"
+        figsize=(max(1.6 * columns, 4.0), 1.9 * sum(heights) + 0.5 * len(names) + 1.0),
+        layout="constrained",
     )
+    fig.suptitle("Bodies of each experiment's final Pareto front, seen from above")
+    add_key(fig)
     blocks = fig.subfigures(len(names), 1, squeeze=False, height_ratios=heights)[:, 0]
     for block, exp, rows in zip(blocks, names, heights, strict=True):
         robots = front[front["experiment"] == exp]

@@ -52,6 +52,7 @@ class FigureOptions:
     copies: bool = False  # bodies: draw every copy of a robot, not one per distinct genotype
     robot: str | None = None  # lineage: this robot instead of each experiment's best
     morphospace: tuple[str, str] = DEFAULT_MORPHOSPACE  # descriptors on x and y
+    dpi: int = 150  # resolution of saved raster images (pdf and svg are vector)
 
 
 @dataclass(frozen=True)
@@ -410,7 +411,11 @@ def make_figure(
 
 
 def save_figure(
-    result: FigureResult, path: Path, fmt: str = "png", outputs: Outputs | None = None
+    result: FigureResult,
+    path: Path,
+    fmt: str = "png",
+    outputs: Outputs | None = None,
+    dpi: int = 150,
 ) -> tuple[Path, Path]:
     """Write the figure to ``path`` in ``fmt`` and its data as CSV with the same stem.
 
@@ -425,7 +430,7 @@ def save_figure(
     outputs.check(table, "csv")
     outputs.make_folder(path.parent)
     outputs.write_with(
-        image, fmt, lambda temporary: result.figure.savefig(temporary, format=fmt, dpi=150)
+        image, fmt, lambda temporary: result.figure.savefig(temporary, format=fmt, dpi=dpi)
     )
     outputs.write_with(table, "csv", lambda temporary: result.data.to_csv(temporary, index=False))
     return image, table

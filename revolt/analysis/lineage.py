@@ -31,7 +31,8 @@ from revolt.analysis.data import (
     experiment_config,
     require_robots,
 )
-from revolt.body import Robot
+from revolt.analysis.style import LINE_COLOUR, line_key
+from revolt.body import Robot, add_key
 from revolt.config import ExperimentConfig
 from revolt.errors import UsageError
 from revolt.genotype import Genotype, from_json
@@ -275,7 +276,6 @@ def short_id(robot_id: str) -> str:
 
 LINEAGE_COLUMNS = 6  # ancestors drawn per generation; the CSV lists them all
 MAX_ROWS = 30  # generations drawn per lineage; a longer one keeps those where the body changed
-LINE_COLOUR = "tab:red"
 
 
 def lineages(data: AnalysisData, robot: str | None = None) -> list[Lineage]:
@@ -381,7 +381,11 @@ def draw_lineages(
     # Two cells' width at least, so that a block's two-line title fits above it.
     widths = [max(n, 2) for n in columns]
     rows = [int(part["born"].nunique()) for part in drawn]
-    fig = Figure(figsize=(1.3 * sum(widths), 1.35 * max(rows) + 0.8), layout="constrained")
+    # Room for the figure's title and the key below the blocks.
+    size = (max(1.3 * sum(widths), 4.0), 1.35 * max(rows) + 1.8)
+    fig = Figure(figsize=size, layout="constrained")
+    fig.suptitle("Lineages: ancestors by generation, oldest on top", fontsize=11)
+    add_key(fig, line_key())
     blocks = fig.subfigures(1, len(found), squeeze=False, width_ratios=widths)[0]
     axes_drawn = []
     for block, item, part, width in zip(blocks, found, drawn, columns, strict=True):

@@ -111,7 +111,7 @@ def _write_figures(
         except UsageError as exc:
             result.skipped[f"figure {name}"] = str(exc)
             continue
-        image, table = save_figure(figure, out / name, fmt, outputs)
+        image, table = save_figure(figure, out / name, fmt, outputs, options.dpi)
         result.written += [image, table]
         result.figures.append(FigureEntry(name, caption(name), image, table, figure.notes))
 

@@ -8,6 +8,7 @@ drawings carry a key to all of it (:func:`add_key`).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -81,10 +82,13 @@ def key_handles() -> list[Any]:
     ]
 
 
-def add_key(figure: Figure, columns: int = 3) -> None:
-    """The key to the module colours, hatching and sensors, along the figure's bottom."""
+def add_key(figure: Figure, extra: Sequence[Any] = ()) -> None:
+    """The key to the module colours, hatching and sensors (and ``extra`` entries) along
+    the figure's bottom, in as many columns as its width holds."""
+    handles = [*key_handles(), *extra]
+    columns = max(1, min(len(handles), int(figure.get_figwidth() / 1.25)))
     figure.legend(
-        handles=key_handles(), loc="outside lower center", ncols=columns, fontsize=7, frameon=False
+        handles=handles, loc="outside lower center", ncols=columns, fontsize=7, frameon=False
     )
 
 
@@ -96,7 +100,7 @@ def body_figure(
     draw_body(body, figure.add_subplot())
     if title is not None:
         figure.suptitle(title, fontsize=9)
-    add_key(figure, columns=2)
+    add_key(figure)
     return figure
 
 

@@ -36,6 +36,7 @@ from revolt.analysis.threshold import parse_threshold, resolve_threshold
 from revolt.analysis.videos import RecordLookup
 from revolt.cli.options import (
     db_option,
+    dpi_option,
     force_option,
     json_option,
     open_db,
@@ -116,6 +117,7 @@ _TABLE_KINDS = {"csv": "csv", "json": "json", "md": "md", "rich": "txt"}
     show_default=True,
     help="--all: simulated seconds per video.",
 )
+@dpi_option
 @force_option
 @json_option
 def analyze(
@@ -139,6 +141,7 @@ def analyze(
     morphospace: str,
     no_videos: bool,
     video_seconds: float,
+    dpi: int,
     force: bool,
     as_json: bool,
 ) -> None:
@@ -175,7 +178,7 @@ def analyze(
         data = load_analysis(store, tuple(experiments))
         speed_line = resolve_threshold(threshold, data, generation, battery)
         figure_options = FigureOptions(
-            speed_line.value, generation, battery, max_bodies, copies, robot, axes
+            speed_line.value, generation, battery, max_bodies, copies, robot, axes, dpi
         )
         table_options = TableOptions(
             speed_line.value, joints, generation, robot, min_joints, speed_line.basis, stats_seed
@@ -266,7 +269,7 @@ def _figure(
         outputs.check_folder(out)
         target = out / name
     result = make_figure(name, data, options)
-    image, table = save_figure(result, target, chosen, outputs)
+    image, table = save_figure(result, target, chosen, outputs, options.dpi)
     lines = [f"note: {note}" for note in result.notes] + [f"wrote {image} and {table}"]
     return {"files": [str(image), str(table)], "notes": list(result.notes), "lines": lines}
 
