@@ -13,17 +13,22 @@ import pandas as pd
 import pybullet as pb
 import pytest
 
+from revolt.body import BodySettings, develop
 from revolt.cli.parsing import parse_size, require_display
 from revolt.config import ExperimentConfig, load_config
 from revolt.errors import ConfigError, UsageError
 from revolt.experiment import run_experiments
+from revolt.genotype import from_text
 from revolt.replay import (
     TrajectoryRecorder,
     VideoRecorder,
+    camera_distance,
     compare_measures,
     euler_angles,
     prepare,
     replay,
+    robot_extent,
+    scale_bar,
 )
 from revolt.sim import simulate
 from revolt.sim.pybullet_viewer import BulletViewer
@@ -312,3 +317,46 @@ def test_best_robot_needs_an_experiment_when_several_are_stored(evolved_db: Path
     with open_store(evolved_db, create=False) as store, pytest.raises(ConfigError) as info:
         store.best_robot()
     assert "baseline, battery" in str(info.value) and info.value.key == "experiment"
+
+
+def test_the_camera_is_framed_on_the_robot_extent() -> None:
+    alone = develop(from_text({"C": "C"}), BodySettings(), 1).body
+    assert robot_extent(alone) == pytest.approx(0.09)  # one core, half a module each side
+    arm = "C addf B addf B addf B addf B"
+    long = develop(from_text({"C": arm}), BodySettings(), 1).body
+    assert len(long.modules) == 5
+    # The first brick 63.5 mm from the core's centre, the next ones 38 mm apart.
+    assert robot_extent(long) == pytest.approx(0.0635 + 3 * 0.038 + 0.09)
+    assert camera_distance(robot_extent(long)) > camera_distance(robot_extent(alone))
+    assert [scale_bar(m) for m in (0.04, 0.15, 0.3, 1.2)] == [0.02, 0.1, 0.2, 1.0]
+
+
+def test_the_video_draws_the_trail_and_a_scale_bar(evolved_db: Path, tmp_path: Path) -> None:
+    record = _most_energetic(evolved_db)
+    prepared = prepare(record)
+    extent = robot_extent(prepared.robot.body)
+    path = tmp_path / "run.gif"
+    size = (160, 120)
+    capacity = record.config.simulation.capacity
+    video = VideoRecorder(path, capacity, fps=5.0, size=size, extent=extent)
+    trajectory = TrajectoryRecorder(capacity)
+    assert prepared.run([video, trajectory]).matched
+    assert (
+        video.camera.distance == camera_distance(extent) != VideoRecorder(path, 1.0).camera.distance
+    )
+    # One trail point per frame: the core's position then, as the trajectory has it.
+    rows = trajectory.frame()
+    assert len(video.trail) == video.frames
+    first = rows.iloc[0]
+    assert video.trail[0] == (first["x"], first["y"])
+    decoded = iio.imread(path)
+    side = min(size) // 3
+    margin = max(2, size[1] // 60)
+    box = decoded[
+        :, size[1] - side - margin + 2 : size[1] - margin - 1, size[0] - side - margin + 2 :
+    ]
+    # The map: a white square holding black (the scale bar, its label, the dot) and red.
+    assert (box.reshape(len(decoded), -1, 3).max(axis=1) > 240).all()
+    assert (box.min(axis=(1, 2, 3)) < 40).all()
+    red = (box[..., 0] > 150) & (box[..., 1] < 100) & (box[..., 2] < 100)
+    assert red[-1].any()  # the trail, once the core has moved

@@ -153,17 +153,19 @@ def _render(
     settings: VideoSettings,
     outputs: Outputs,
 ) -> Video:
-    from revolt.replay import VideoRecorder, replay
+    from revolt.replay import VideoRecorder, prepare, robot_extent
 
     simulation = record.config.simulation
     seconds = min(settings.seconds, simulation.duration)
     gif, mp4 = _files(directory, row)
+    prepared = prepare(record, duration=seconds)
+    extent = robot_extent(prepared.robot.body)
     with outputs.replacing(gif, "gif") as gif_part, outputs.replacing(mp4, "mp4") as mp4_part:
         recorders = [
-            VideoRecorder(path, simulation.capacity, settings.fps, settings.size)
+            VideoRecorder(path, simulation.capacity, settings.fps, settings.size, extent=extent)
             for path in (gif_part, mp4_part)
         ]
-        replay(record, duration=seconds, recorders=recorders)
+        prepared.run(recorders)
     return Video(
         experiment=str(row["experiment"]),
         role=str(row["role"]),

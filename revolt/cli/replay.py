@@ -32,6 +32,7 @@ from revolt.replay import (
     VideoRecorder,
     flat_measures,
     prepare,
+    robot_extent,
     same_value,
 )
 from revolt.sim.engine import viewer
@@ -227,7 +228,9 @@ def _recorders(
         trajectory = TrajectoryRecorder(settings.capacity)
         recorders.append(trajectory)
     if "video" in temporary:
-        recorders.append(VideoRecorder(temporary["video"], settings.capacity, fps, size))
+        extent = robot_extent(prepared.robot.body)
+        video = VideoRecorder(temporary["video"], settings.capacity, fps, size, extent=extent)
+        recorders.append(video)
     return trajectory, recorders
 
 

@@ -4,8 +4,9 @@
   simulate it again and compare every measure with the stored one, bit for bit;
 - :class:`TrajectoryRecorder`: one row per control step (pose, joint angles, power,
   charge), written as CSV;
-- :class:`VideoRecorder`: frames from the engine's software renderer, camera on the core,
-  written as mp4 or gif without a display or GPU.
+- :class:`VideoRecorder`: frames from the engine's software renderer, the camera on the
+  core at a distance framed on the robot's extent (:func:`robot_extent`), a map of its
+  trail with a scale bar in a corner, written as mp4 or gif without a display or GPU.
 
 Recorders watch through the simulation's :class:`~revolt.sim.Recorder` hooks, which only
 read the world between steps, so recording never changes the result.
@@ -23,7 +24,13 @@ from revolt.replay.check import (
     same_value,
 )
 from revolt.replay.trajectory import TrajectoryRecorder, euler_angles
-from revolt.replay.video import VIDEO_FORMATS, VideoRecorder
+from revolt.replay.video import (
+    VIDEO_FORMATS,
+    VideoRecorder,
+    camera_distance,
+    robot_extent,
+    scale_bar,
+)
 
 __all__ = [
     "POSE_NAMES",
@@ -33,10 +40,13 @@ __all__ = [
     "ReplayResult",
     "TrajectoryRecorder",
     "VideoRecorder",
+    "camera_distance",
     "compare_measures",
     "euler_angles",
     "flat_measures",
     "prepare",
     "replay",
+    "robot_extent",
     "same_value",
+    "scale_bar",
 ]

@@ -1,4 +1,11 @@
-"""A replay rendered headless to an mp4 or gif file, with the time and charge on each frame."""
+"""A replay rendered headless to an mp4 or gif file.
+
+The camera follows the core at a distance chosen from the robot's own extent, so a small
+robot fills the frame as well as a long one. Each frame shows the time and remaining
+charge, and a top-down map in a corner: the path the core has travelled so far (its
+trail), where it is now, and a scale bar in centimetres. The map is drawn from the core's
+positions, not from the camera's perspective, so its scale holds everywhere on it.
+"""
 
 from __future__ import annotations
 
@@ -8,23 +15,56 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from revolt.body import Body
+from revolt.body.robogen import links
 from revolt.errors import ConfigError, UsageError
 from revolt.measures import Measures
 from revolt.replay.files import check_parent, opened
 from revolt.replay.trajectory import Tally
 from revolt.sim import Camera, ControlState, Frame, Scene
 
-__all__ = ["VIDEO_FORMATS", "VideoRecorder"]
+__all__ = ["VIDEO_FORMATS", "VideoRecorder", "camera_distance", "robot_extent", "scale_bar"]
 
 #: Video file types :class:`VideoRecorder` writes.
 VIDEO_FORMATS = (".mp4", ".gif")
+#: The camera's distance without a robot's extent (m), as before the framing.
+DEFAULT_DISTANCE = 0.8
+# Margin around the robot's link frames (m): half a module on every side.
+_MODULE_MARGIN = 0.045
+
+
+def robot_extent(body: Body) -> float:
+    """The robot's largest horizontal span (m) with every joint at zero: the distance
+    between its farthest link frames, plus half a module at each end."""
+    points = np.array([link.frame[:2] for link in links(body)])
+    span = float(np.ptp(points, axis=0).max()) if len(points) > 1 else 0.0
+    return span + 2 * _MODULE_MARGIN
+
+
+def camera_distance(extent: float) -> float:
+    """How far the camera stands from the core for a robot ``extent`` m long: the frame
+    (60 degree field of view, 4:3) is then about 2.8 extents wide at the core, so a robot
+    that reaches out a whole extent to one side of its core stays in view."""
+    return max(0.35, 1.8 * extent)
+
+
+def scale_bar(metres: float) -> float:
+    """The longest round length (1, 2 or 5 times a power of ten, in m) within ``metres``."""
+    exponent = np.floor(np.log10(metres))
+    for step in (5.0, 2.0, 1.0):
+        length = float(step * 10.0**exponent)
+        if length <= metres:
+            return length
+    return float(10.0**exponent)
 
 
 class VideoRecorder:
     """Renders the run headless (the engine's software renderer) to an mp4 or gif file.
 
     A frame is taken every ``1 / fps`` s of simulated time, so the video plays in real
-    time; the camera follows the core, and each frame shows the time and remaining charge.
+    time; the camera follows the core from :func:`camera_distance` of ``extent`` (the
+    robot's span, :func:`robot_extent`; without it from ``distance``), and each frame
+    shows the time, the remaining charge and the map of the trail with its scale bar.
     Rendering only reads the scene, so the physics and the measures stay the same.
     """
 
@@ -34,7 +74,8 @@ class VideoRecorder:
         capacity: float,
         fps: float = 10.0,
         size: tuple[int, int] = (320, 240),
-        distance: float = 0.8,
+        distance: float | None = None,
+        extent: float | None = None,
     ) -> None:
         self.path = Path(path)
         suffix = self.path.suffix.lower()
@@ -45,7 +86,11 @@ class VideoRecorder:
         check_parent(self.path)
         self.fps = fps
         self.size = size
+        if distance is None:
+            distance = DEFAULT_DISTANCE if extent is None else camera_distance(extent)
         self.camera = Camera(width=size[0], height=size[1], distance=distance)
+        self.extent = extent
+        self.trail: list[tuple[float, float]] = []
         self.tally = Tally(capacity)
         self.frames = 0
         self._sink: _FrameSink = (
@@ -53,6 +98,7 @@ class VideoRecorder:
         )
         self._scene: Scene | None = None
         self._font = _font(max(10, size[1] // 18))
+        self._map_font = _font(max(8, size[1] // 24))
 
     def on_control(self, state: ControlState, scene: Scene) -> None:
         """Learn which scene to film; the first frame is taken at time 0."""
@@ -79,7 +125,10 @@ class VideoRecorder:
         if self._scene is None or t + 1e-9 < self.frames / self.fps:
             return
         rgb = self._scene.render(self.camera)
-        self._sink.add(self._caption(rgb, f"t {t:5.2f} s   charge {self.tally.charge:.3f} J"))
+        x, y = self._scene.core_pose()[:2]
+        self.trail.append((float(x), float(y)))
+        text = f"t {t:5.2f} s   charge {self.tally.charge:.3f} J"
+        self._sink.add(self._caption(rgb, text))
         self.frames += 1
 
     def _caption(self, rgb: Frame, text: str) -> Frame:
@@ -92,7 +141,38 @@ class VideoRecorder:
         pad = (box[0] - margin, box[1] - margin, box[2] + margin, box[3] + margin)
         draw.rectangle(pad, fill=(0, 0, 0))
         draw.text((margin, margin), text, fill=(255, 255, 255), font=self._font)
+        self._draw_map(draw, margin)
         return np.asarray(picture, dtype=np.uint8)
+
+    def _draw_map(self, draw: Any, margin: int) -> None:
+        """The trail seen from above in the bottom-right corner, with its scale bar."""
+        side = max(24, min(self.size) // 3)
+        left, top = self.size[0] - side - margin, self.size[1] - side - margin
+        draw.rectangle((left, top, left + side, top + side), fill=(255, 255, 255), outline=0)
+        points = np.array(self.trail)
+        low, high = points.min(axis=0), points.max(axis=0)
+        centre = (low + high) / 2
+        # The map spans the trail and the robot's own size, never less than 10 cm.
+        span = max(float((high - low).max()), self.extent or 0.0, 0.1) * 1.2
+        inner = side - 2 * margin
+        scale = inner / span  # pixels per metre
+
+        def pixel(point: Any) -> tuple[float, float]:
+            dx, dy = (point - centre) * scale
+            return left + side / 2 + dx, top + side / 2 - dy  # north (+y) up
+
+        path = [pixel(p) for p in points]
+        if len(path) > 1:
+            draw.line(path, fill=(214, 32, 32), width=max(1, side // 40))
+        cx, cy = path[-1]
+        dot = max(2, side // 25)
+        draw.ellipse((cx - dot, cy - dot, cx + dot, cy + dot), fill=(0, 0, 0))
+        bar = scale_bar(span / 3)
+        length = bar * scale
+        x0, y0 = left + margin, top + margin
+        draw.line((x0, y0, x0 + length, y0), fill=(0, 0, 0), width=max(1, side // 40))
+        label = f"{bar * 100:g} cm"
+        draw.text((x0, y0 + max(1, side // 40) + 1), label, fill=(0, 0, 0), font=self._map_font)
 
 
 def _font(size: int) -> Any:
