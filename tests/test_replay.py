@@ -341,22 +341,35 @@ def test_the_video_draws_the_trail_and_a_scale_bar(evolved_db: Path, tmp_path: P
     video = VideoRecorder(path, capacity, fps=5.0, size=size, extent=extent)
     trajectory = TrajectoryRecorder(capacity)
     assert prepared.run([video, trajectory]).matched
-    assert (
-        video.camera.distance == camera_distance(extent) != VideoRecorder(path, 1.0).camera.distance
-    )
+    unframed = VideoRecorder(tmp_path / "plain.gif", 1.0).camera.distance
+    assert video.camera.distance == camera_distance(extent) != unframed
     # One trail point per frame: the core's position then, as the trajectory has it.
-    rows = trajectory.frame()
     assert len(video.trail) == video.frames
-    first = rows.iloc[0]
-    assert video.trail[0] == (first["x"], first["y"])
+    first = trajectory.rows[0]
+    assert video.trail[0] == (first[1], first[2])
     decoded = iio.imread(path)
     side = min(size) // 3
     margin = max(2, size[1] // 60)
-    box = decoded[
-        :, size[1] - side - margin + 2 : size[1] - margin - 1, size[0] - side - margin + 2 :
-    ]
+    top, left = size[1] - side - margin + 2, size[0] - side - margin + 2
+    box = decoded[:, top : size[1] - margin - 1, left : size[0] - margin - 1]
     # The map: a white square holding black (the scale bar, its label, the dot) and red.
     assert (box.reshape(len(decoded), -1, 3).max(axis=1) > 240).all()
     assert (box.min(axis=(1, 2, 3)) < 40).all()
-    red = (box[..., 0] > 150) & (box[..., 1] < 100) & (box[..., 2] < 100)
-    assert red[-1].any()  # the trail, once the core has moved
+
+
+def test_the_map_draws_the_trail_to_scale(tmp_path: Path) -> None:
+    """A known trail on a blank frame: the red path, and a 2 cm bar of the map's scale."""
+    video = VideoRecorder(tmp_path / "run.gif", 1.0, size=(320, 240), extent=0.1)
+    video.trail = [(0.0, 0.0), (0.05, 0.0), (0.1, 0.05)]
+    frame = video._caption(np.full((240, 320, 3), 128, dtype=np.uint8), "t 0 s")
+    side, margin = 80, 4  # a third of the height; a 60th of it
+    left, top = 320 - side - margin, 240 - side - margin
+    box = frame[top : top + side, left : left + side].astype(int)
+    red = (box[..., 0] > 150) & (box[..., 1] < 80) & (box[..., 2] < 80)
+    assert red.sum() > 20  # the trail: 0.1 m wide of a 0.12 m map
+    # Scale: the map spans 1.2 x 0.1 m over its inner 72 pixels; the bar is the round
+    # length within a third of it, 2 cm: 12 pixels of black from the inner corner.
+    assert scale_bar(0.12 / 3) == 0.02
+    row = frame[top + margin, left + margin : left + side - margin].max(axis=1)
+    dark = np.flatnonzero(row < 60)
+    assert dark.min() == 0 and dark.max() == 12
