@@ -106,11 +106,15 @@ def jobs(config: ExperimentConfig, rows: Sequence[dict[str, str]]) -> list[tuple
     return out
 
 
-def floor_cpu(job: Job, steps: int) -> tuple[float, tuple[float, ...]]:
+def floor_cpu(
+    job: Job, steps: int, exclude: Sequence[tuple[int, int]] = ()
+) -> tuple[float, tuple[float, ...]]:
     """CPU seconds of the bare loop (setup excluded) and the core's final pose.
 
     It steps the same loaded robot with the same servo commands as revolt's episode, at
-    the control steps, and nothing else: no battery, no balance, no checks.
+    the control steps, and nothing else: no battery, no balance, no checks. ``exclude``
+    names pairs of rigid parts (by the joint each is the child of, -1 for the core's)
+    that are kept from colliding (``setCollisionFilterPair``) before the first step.
     """
     settings = job.settings
     world = get_world()
@@ -118,6 +122,9 @@ def floor_cpu(job: Job, steps: int) -> tuple[float, tuple[float, ...]]:
     body = world.load(job.urdf, settings)
     joints = world.revolute_joints(body)
     c = world.client
+    for a, b in exclude:
+        link_a, link_b = (-1 if k < 0 else joints[k] for k in (a, b))
+        pb.setCollisionFilterPair(body, body, link_a, link_b, 0, physicsClientId=c)
     limits = [pb.getJointInfo(body, j, physicsClientId=c)[10:12] for j in joints]
     every, dt = settings.control_every, settings.timestep
     started = time.process_time()
