@@ -9,10 +9,9 @@ from typing import Any
 import pandas as pd
 from matplotlib.figure import Figure
 
-from revolt.body import Robot, add_key, draw_body
+from revolt.body import Robot, add_key, develop_json, draw_body
 from revolt.config import ExperimentConfig
 from revolt.errors import UsageError
-from revolt.executors import EvalTask
 
 COLUMNS = 8  # bodies per row; snakes are long, so more would shrink them to lines
 
@@ -21,7 +20,7 @@ def rebuild(genotype_json: str, config: ExperimentConfig | None) -> Robot:
     """The robot a stored genotype develops into in its experiment."""
     if config is None:
         raise UsageError("no stored config to develop the robot with")
-    return EvalTask.of(config, genotype_json).develop()
+    return develop_json(genotype_json, config.genotype, config.body)
 
 
 def draw_front(

@@ -1,7 +1,7 @@
 """Bodies: modules, development on the grid, descriptors, URDF and drawings."""
 
 from revolt.body.descriptors import DESCRIPTOR_NAMES, descriptors
-from revolt.body.develop import Body, Module, Robot, develop
+from revolt.body.develop import Body, Module, Robot, develop, develop_json
 from revolt.body.draw import (
     DRAWING_FORMATS,
     add_key,
@@ -43,6 +43,7 @@ __all__ = [
     "body_figure",
     "descriptors",
     "develop",
+    "develop_json",
     "draw_body",
     "drawing_format",
     "key_handles",

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 from revolt.body.modules import BRICK, CORE, HINGE, SENSOR, BodySettings
 from revolt.brain import Brain, Oscillator
-from revolt.genotype import Genotype, Symbol, alphabet, rewrite
+from revolt.genotype import Genotype, GenotypeSettings, Symbol, alphabet, from_json, rewrite
 
 #: Grid steps for facings 0..3 (quarter turns counter-clockwise from +x).
 DIRECTIONS: tuple[tuple[int, int], ...] = ((1, 0), (0, 1), (-1, 0), (0, -1))
@@ -123,11 +123,18 @@ class Robot:
     brain: Brain
 
 
+def develop_json(genotype_json: str, genotype: GenotypeSettings, limits: BodySettings) -> Robot:
+    """The robot a stored or new genotype (its JSON form) develops into under an
+    experiment's genotype and body settings: the one way a genotype becomes a robot
+    (evolution, replay, analysis, calibration and ``revolt sample`` all come here)."""
+    return develop(from_json(genotype_json), limits, genotype.iterations)
+
+
 def develop(genotype: Genotype, limits: BodySettings, iterations: int) -> Robot:
     """Rewrite the genotype ``iterations`` times and build its robot (deterministic).
 
-    Callers that develop a genotype of an experiment go through
-    :meth:`revolt.executors.EvalTask.develop`, which passes that experiment's settings.
+    Callers that develop a genotype of an experiment go through :func:`develop_json`,
+    which passes that experiment's settings.
     """
     turtle = _Turtle(limits)
     for symbol in rewrite(genotype, iterations):

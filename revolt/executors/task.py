@@ -2,8 +2,9 @@
 
 Evaluating a genotype has two halves. The driver *develops* it: :class:`EvalTask` holds
 a genotype and the experiment settings that decide its body and brain, and
-:meth:`EvalTask.develop` is the one place where a stored or new genotype becomes a robot
-(evolution, replay, analysis, calibration and ``revolt sample`` all call it). The robot
+:meth:`EvalTask.develop` develops it by :func:`revolt.body.develop_json`, the one place
+where a stored or new genotype becomes a robot (replay and analysis call that directly,
+without the executors). The robot
 becomes a :class:`~revolt.sim.Job`, which the executors hand to their workers in
 batches of its engine's size (:func:`revolt.sim.batch_size`; one job for PyBullet); a
 worker *simulates* a batch and sends back a :class:`Simulated` (measures and CPU seconds)
@@ -23,10 +24,10 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
-from revolt.body import BodySettings, Robot, descriptors, develop
+from revolt.body import BodySettings, Robot, descriptors, develop_json
 from revolt.errors import EngineUnavailable
 from revolt.executors.cache import PhenotypeCache, job_key
-from revolt.genotype import GenotypeSettings, from_json
+from revolt.genotype import GenotypeSettings
 from revolt.measures import Measures
 from revolt.sim import Job, SimSettings, batch_size, failed, run_jobs
 
@@ -70,7 +71,7 @@ class EvalTask:
 
     def develop(self) -> Robot:
         """The robot this genotype develops into under the experiment's settings."""
-        return develop(from_json(self.genotype_json), self.body, self.genotype.iterations)
+        return develop_json(self.genotype_json, self.genotype, self.body)
 
     def job(self, robot: Robot) -> Job:
         """What a worker simulates for the developed ``robot``."""

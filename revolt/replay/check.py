@@ -1,7 +1,7 @@
 """Re-simulate a stored robot and check it reproduces its stored measures bit for bit.
 
 A stored robot is rebuilt from its genotype with its experiment's stored settings
-(:meth:`revolt.executors.EvalTask.develop`, the one place a genotype becomes a robot) and
+(:func:`revolt.body.develop_json`, the one place a genotype becomes a robot) and
 simulated again with the same engine. Engines are bit-identical for the same inputs on
 the same platform, so every replayed measure must equal the stored one to the last bit.
 """
@@ -13,11 +13,10 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from revolt.body import Robot, descriptors
+from revolt.body import Robot, descriptors, develop_json
 from revolt.errors import ConfigError
-from revolt.executors import EvalTask
 from revolt.measures import Measures
-from revolt.sim import ControlState, Job, Recorder, Scene, simulate
+from revolt.sim import ControlState, Job, Recorder, Scene, SimSettings, simulate
 from revolt.store import RobotRecord
 from revolt.versions import platform_differences
 
@@ -180,12 +179,12 @@ class PreparedReplay:
 
 def prepare(record: RobotRecord, duration: float | None = None) -> PreparedReplay:
     """Rebuild a stored robot; ``duration`` (s) overrides the stored simulated time."""
-    task = EvalTask.of(record.config, record.row.genotype_json)
-    stored_duration = task.simulation.duration
+    config = record.config
+    simulation = config.simulation
     if duration is not None:
-        task = dataclasses.replace(task, simulation=_with_duration(task, duration))
-    robot = task.develop()
-    return PreparedReplay(record, robot, task.job(robot), stored_duration)
+        simulation = _with_duration(simulation, duration)
+    robot = develop_json(record.row.genotype_json, config.genotype, config.body)
+    return PreparedReplay(record, robot, Job.of(robot, simulation), config.simulation.duration)
 
 
 def replay(
@@ -201,9 +200,9 @@ def replay(
     return prepare(record, duration).run(recorders)
 
 
-def _with_duration(task: EvalTask, duration: float) -> Any:
+def _with_duration(simulation: SimSettings, duration: float) -> SimSettings:
     try:
-        return dataclasses.replace(task.simulation, duration=duration)
+        return dataclasses.replace(simulation, duration=duration)
     except ConfigError as exc:
         raise ConfigError("duration", exc.problem) from None
 
