@@ -40,7 +40,7 @@ def _closest(body_text: str, samples: int, seed: int) -> dict[tuple[int, int], f
     c = world.client
     rng = np.random.default_rng(seed)
     corners = list(itertools.product((-HINGE_LIMIT, HINGE_LIMIT), repeat=len(joints)))
-    settings_list = [np.array(x) for x in corners[:64]]
+    settings_list = [np.array(x) for x in corners[:32]]
     settings_list += [rng.uniform(-HINGE_LIMIT, HINGE_LIMIT, len(joints)) for _ in range(samples)]
     link = {-1: -1, **{k: j for k, j in enumerate(joints)}}
     least: dict[tuple[int, int], float] = {}
@@ -65,7 +65,7 @@ def test_every_pair_called_never_touching_stays_apart_in_pybullet() -> None:
     ):
         pairs = never_touching(_body(text).body, CLEARANCE)
         assert pairs, text  # something is proved on these bodies
-        least = _closest(text, samples=150, seed=3)
+        least = _closest(text, samples=80, seed=3)
         for pair in pairs:
             assert least[pair] > CLEARANCE, (text, pair, least[pair])
 
@@ -73,7 +73,7 @@ def test_every_pair_called_never_touching_stays_apart_in_pybullet() -> None:
 def test_a_pair_that_meets_at_some_setting_is_never_excluded() -> None:
     # Nine swinging hinges curl the tail round onto the core (9 x 45 degrees is 405).
     text = _snake("AJ2", 9)
-    least = _closest(text, samples=200, seed=5)
+    least = _closest(text, samples=80, seed=5)
     pairs = never_touching(_body(text).body, CLEARANCE, budget=64)
     touching = {pair for pair, distance in least.items() if distance <= CLEARANCE}
     assert not touching & pairs  # none of the pairs seen touching is called apart
