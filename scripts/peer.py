@@ -328,7 +328,7 @@ def run(
         "mujoco": protocol_at(load_config(config_path, "paper-mujoco")[0], duration),
     }
     kept = simulable(configs["pybullet"], rows)
-    warm_up()
+    warm_up(("pybullet", "mujoco"))
     peer = Peer(python, request(configs["pybullet"], kept))
     try:
         load_before = os.getloadavg()[0]

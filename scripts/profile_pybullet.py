@@ -82,7 +82,7 @@ def evaluate_one(genotype: str, duration: float) -> float:
 
 def evaluate(genotypes: Sequence[str], duration: float) -> None:
     """The child: every robot once, after the engines are open."""
-    warm_up()
+    warm_up(("pybullet",))
     for genotype in genotypes:
         evaluate_one(genotype, duration)
 
