@@ -10,7 +10,6 @@ resume needs. Analysis reads it through the frames in :mod:`revolt.store.frames`
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager, suppress
 from datetime import UTC, datetime
@@ -18,7 +17,6 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-import numpy as np
 import pandas as pd
 from sqlalchemy import func, insert, select
 from sqlalchemy.exc import IntegrityError, SQLAlchemyError
@@ -29,15 +27,10 @@ from revolt.config import ExperimentConfig
 from revolt.errors import ConfigError, RevoltError, StoreError, UsageError
 from revolt.measures import (
     BEST_BY,
-    FLAG_MEASURES,
-    FLOAT_MEASURES,
-    MEASURE_NAMES,
     Measures,
     best_robot,
-    quartiles,
-    valid_mask,
 )
-from revolt.store import frames, lease
+from revolt.store import frames, lease, rows
 from revolt.store.connection import DEFAULT_CONNECT_TIMEOUT, Engines, connect, database_error
 from revolt.store.lease import DEFAULT_STALE_AFTER, Heartbeat, Lease, Owner
 from revolt.store.models import (
@@ -144,13 +137,13 @@ class Store:
             model = session.scalars(
                 select(ExperimentModel).where(ExperimentModel.name == name)
             ).first()
-            return None if model is None else self._experiment_record(session, model)
+            return None if model is None else self._record(session, model)
 
     def experiments(self) -> list[ExperimentRecord]:
         """Every stored experiment, by name."""
         with self._reading() as session:
             models = session.scalars(select(ExperimentModel).order_by(ExperimentModel.name))
-            return [self._experiment_record(session, model) for model in models]
+            return [self._record(session, model) for model in models]
 
     def experiment_configs(self) -> dict[str, ExperimentConfig]:
         """``{experiment name: its resolved config}`` for every experiment."""
@@ -185,7 +178,7 @@ class Store:
                     RunModel.experiment_id == experiment_id, RunModel.repetition == repetition
                 )
             ).first()
-            return None if model is None else _run_record(model)
+            return None if model is None else rows.run_record(model)
 
     def runs(self, experiment_id: int) -> list[RunRecord]:
         """Every stored repetition of an experiment, by repetition."""
@@ -195,7 +188,7 @@ class Store:
                 .where(RunModel.experiment_id == experiment_id)
                 .order_by(RunModel.repetition)
             )
-            return [_run_record(model) for model in models]
+            return [rows.run_record(model) for model in models]
 
     def set_run_status(self, run_id: int, status: str, held: Lease | None = None) -> None:
         """Mark a run ``running``, ``finished``, ``interrupted`` or ``failed``.
@@ -287,17 +280,17 @@ class Store:
                 raise StoreError(
                     f"run {run_id}: generation {index} saved out of order, expected {expected}"
                 )
-            _insert_robots(s, run_id, index, new_robots)
-            speed, charge = self._member_quartiles(s, run_id, index, population)
+            rows.insert_robots(s, run_id, index, new_robots)
+            speed, charge = rows.member_quartiles(s, run_id, index, population)
             if population:
-                s.execute(insert(PopulationModel), _population_rows(run_id, index, population))
+                s.execute(insert(PopulationModel), rows.population_rows(run_id, index, population))
             s.execute(
                 insert(GenerationModel),
                 [
                     {
                         "run_id": run_id,
                         "index": index,
-                        "hypervolume": _optional_float(hypervolume),
+                        "hypervolume": rows.optional_float(hypervolume),
                         "median_speed": speed["median"],
                         "median_charge": charge["median"],
                         "best_speed": speed["max"],
@@ -335,18 +328,18 @@ class Store:
             query = (
                 select(RobotModel, EvaluationModel)
                 .join(PopulationModel, PopulationModel.robot_id == RobotModel.id)
-                .join(EvaluationModel, _evaluation_column("robot_id") == RobotModel.id)
+                .join(EvaluationModel, rows.evaluation_column("robot_id") == RobotModel.id)
                 .where(PopulationModel.run_id == run_id, PopulationModel.generation == last)
                 .order_by(PopulationModel.position)
             )
-            return last, [_robot_row(robot, ev) for robot, ev in session.execute(query)]
+            return last, [rows.robot_row(robot, ev) for robot, ev in session.execute(query)]
 
     def robot(self, robot_id: str) -> RobotRecord:
         """One stored robot with its experiment's config (for replay and drawing)."""
         with self._reading() as session:
             query = (
                 select(RobotModel, EvaluationModel, RunModel, ExperimentModel)
-                .join(EvaluationModel, _evaluation_column("robot_id") == RobotModel.id)
+                .join(EvaluationModel, rows.evaluation_column("robot_id") == RobotModel.id)
                 .join(RunModel, RunModel.id == RobotModel.run_id)
                 .join(ExperimentModel, ExperimentModel.id == RunModel.experiment_id)
                 .where(RobotModel.id == robot_id)
@@ -356,8 +349,10 @@ class Store:
                 raise UsageError(f"no robot {robot_id!r} in {self.label}")
             robot, evaluation, run, experiment = found
             return RobotRecord(
-                row=_robot_row(robot, evaluation),
-                experiment=self._experiment_record(session, experiment),
+                row=rows.robot_row(robot, evaluation),
+                experiment=rows.experiment_record(
+                    session, experiment, self._engines.has_platform, self.label
+                ),
                 repetition=run.repetition,
             )
 
@@ -404,14 +399,14 @@ class Store:
         of the database (with the same settings: they are part of the key) is not
         simulated again. Evaluations stored before keys were recorded are left out.
         """
-        extra = _evaluation_column("extra")
+        extra = rows.evaluation_column("extra")
         query = select(RobotModel, EvaluationModel).join(
-            EvaluationModel, _evaluation_column("robot_id") == RobotModel.id
+            EvaluationModel, rows.evaluation_column("robot_id") == RobotModel.id
         )
         known: list[tuple[str, Measures]] = []
         with self._reading() as session:
             for robot, evaluation in session.execute(query.where(extra.like('%"key"%'))):
-                row = _robot_row(robot, evaluation)
+                row = rows.robot_row(robot, evaluation)
                 key = row.extra.get("key")
                 if isinstance(key, str):
                     known.append((key, row.measures))
@@ -480,49 +475,8 @@ class Store:
             raise UsageError(f"no run with id {run_id} in {self.label}")
         return run
 
-    def _member_quartiles(
-        self, session: Session, run_id: int, index: int, population: Sequence[str]
-    ) -> tuple[dict[str, float | None], dict[str, float | None]]:
-        """Quartiles of the valid members' speed and charge (the evolution's statistics),
-        checking that each member is a robot of this run."""
-        columns = ("valid", "speed", "remaining_charge", "energy")
-        query = (
-            select(RobotModel.id, *(_evaluation_column(c) for c in columns))
-            .join(EvaluationModel, _evaluation_column("robot_id") == RobotModel.id)
-            .where(RobotModel.run_id == run_id, RobotModel.id.in_(set(population)))
-        )
-        found = {row[0]: row[1:] for row in session.execute(query)}
-        missing = [rid for rid in population if rid not in found]
-        if missing:
-            raise StoreError(
-                f"run {run_id}: generation {index} lists robots that are not stored in this "
-                f"run: {', '.join(missing[:5])}"
-            )
-        members = pd.DataFrame([found[rid] for rid in population], columns=list(columns))
-        valid = members[valid_mask(members)] if len(members) else members
-        return quartiles(valid["speed"]), quartiles(valid["remaining_charge"])
-
-    def _experiment_record(self, session: Session, model: ExperimentModel) -> ExperimentRecord:
-        info = session.get(PlatformModel, model.id) if self._engines.has_platform else None
-        return ExperimentRecord(
-            id=model.id,
-            name=model.name,
-            formulation=model.formulation,
-            config=self._parsed_config(model),
-            version=model.version,
-            created=model.created,
-            platform={} if info is None else dict(json.loads(info.info)),
-        )
-
-    def _parsed_config(self, model: ExperimentModel) -> ExperimentConfig:
-        """The stored config, parsed; one this revolt cannot read is refused by version."""
-        try:
-            return ExperimentConfig.from_stored(json.loads(model.config))
-        except (ConfigError, ValueError) as exc:
-            raise StoreError(
-                f"experiment {model.name!r} in {self.label} was written by revolt "
-                f"{model.version} and cannot be read by revolt {__version__} ({exc})"
-            ) from None
+    def _record(self, session: Session, model: ExperimentModel) -> ExperimentRecord:
+        return rows.experiment_record(session, model, self._engines.has_platform, self.label)
 
     def _experiment_ids(self, session: Session, names: Sequence[str] | None) -> list[int] | None:
         if names is None:
@@ -534,128 +488,6 @@ class Store:
                 known = ", ".join(sorted(stored)) or "none"
                 raise UsageError(f"no experiment {name!r} in {self.label}; stored: {known}")
         return [stored[name] for name in names]
-
-
-# --- conversions ---------------------------------------------------------------------------
-
-
-def _insert_robots(session: Session, run_id: int, born: int, robots: Sequence[RobotRow]) -> None:
-    if not robots:
-        return
-    session.execute(
-        insert(RobotModel),
-        [_robot_values(run_id, born, ordinal, row) for ordinal, row in enumerate(robots)],
-    )
-    session.execute(insert(EvaluationModel), [_evaluation_values(row) for row in robots])
-
-
-def _robot_values(run_id: int, born: int, ordinal: int, row: RobotRow) -> dict[str, Any]:
-    if row.born != born:
-        raise ValueError(f"robot {row.id} is born in {row.born}, saved with generation {born}")
-    return {
-        "id": row.id,
-        "run_id": run_id,
-        "born": born,
-        "ordinal": ordinal,
-        "genotype": row.genotype_json,
-        "parents": json.dumps(list(row.parents)),
-        "descriptors": json.dumps(row.descriptors),
-        "joints": _optional_int(row.descriptors.get("joints")),
-        "bricks": _optional_int(row.descriptors.get("bricks")),
-        "size": _optional_int(row.descriptors.get("size")),
-    }
-
-
-def _evaluation_column(name: str) -> Any:
-    return EvaluationModel.__table__.c[name]
-
-
-#: The key in ``extra`` that lists float measures stored as -0.0 (see _evaluation_values).
-_NEGATIVE_ZERO = "negative_zero"
-
-
-def _evaluation_values(row: RobotRow) -> dict[str, Any]:
-    measures = row.measures
-    values: dict[str, Any] = {name: float(getattr(measures, name)) for name in FLOAT_MEASURES}
-    values.update({name: bool(getattr(measures, name)) for name in FLAG_MEASURES})
-    extra = dict(row.extra)
-    # SQLite keeps an integral REAL as an integer, which has no sign of zero: the measures
-    # that are -0.0 are named beside them, so they read back bit for bit.
-    negative = [name for name, v in values.items() if v == 0.0 and math.copysign(1.0, v) < 0]
-    if negative:
-        extra[_NEGATIVE_ZERO] = negative
-    values.update(
-        robot_id=row.id,
-        failure=None if measures.failure is None else str(measures.failure),
-        final_pose=json.dumps(_plain(measures.final_pose)),
-        extra=json.dumps(_plain(extra)),
-    )
-    return values
-
-
-def _robot_row(robot: RobotModel, evaluation: EvaluationModel) -> RobotRow:
-    stored = {name: getattr(evaluation, name) for name in MEASURE_NAMES}
-    for name in FLOAT_MEASURES:
-        stored[name] = _nan_if_none(stored[name])
-    stored["final_pose"] = json.loads(stored["final_pose"])
-    extra = json.loads(getattr(evaluation, "extra"))  # noqa: B009 (a derived column)
-    for name in extra.pop(_NEGATIVE_ZERO, []):
-        stored[name] = -0.0
-    return RobotRow(
-        id=robot.id,
-        genotype_json=robot.genotype,
-        parents=tuple(json.loads(robot.parents)),
-        born=robot.born,
-        measures=Measures.from_dict(stored),
-        descriptors=json.loads(robot.descriptors),
-        extra=extra,
-    )
-
-
-def _population_rows(run_id: int, index: int, population: Sequence[str]) -> list[dict[str, Any]]:
-    return [
-        {"run_id": run_id, "generation": index, "position": position, "robot_id": rid}
-        for position, rid in enumerate(population)
-    ]
-
-
-def _run_record(model: RunModel) -> RunRecord:
-    return RunRecord(
-        id=model.id,
-        experiment_id=model.experiment_id,
-        repetition=model.repetition,
-        seed=model.seed,
-        status=model.status,
-        started=model.started,
-        finished=model.finished,
-        generations_done=model.generations_done,
-    )
-
-
-def _plain(value: Any) -> Any:
-    """numpy scalars and arrays, tuples -> JSON-ready Python values."""
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    return value
-
-
-def _optional_float(value: float | None) -> float | None:
-    return None if value is None else float(value)
-
-
-def _optional_int(value: Any) -> int | None:
-    return None if value is None else round(float(value))
-
-
-def _nan_if_none(value: float | None) -> float:
-    # SQLite stores NaN as NULL; the measures are never genuinely absent.
-    return math.nan if value is None else float(value)
 
 
 def _now() -> datetime:
