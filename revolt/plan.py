@@ -96,8 +96,9 @@ class Plan:
         for e in self.experiments:
             where = "stored CPU time" if e.source == "database" else "bench, evolved robots"
             reuse = f", {100 * e.reuse:.0f}% expected reused" if e.reuse else ""
+            runs = f"{e.repetitions} repetition{'' if e.repetitions == 1 else 's'}"
             out.append(
-                f"{e.name}: {e.repetitions} repetitions x {e.generations} generations, "
+                f"{e.name}: {runs} x {e.generations} generations, "
                 f"{e.evaluations} evaluations to do on {e.engine}, "
                 f"{e.cpu_s_per_eval:.2f} CPU s each ({where}){reuse}"
             )

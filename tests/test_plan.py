@@ -68,7 +68,7 @@ def test_resume_prints_the_plan_from_the_database(tiny_evolved_copy: Path) -> No
     result = CliRunner().invoke(cli, [*args, "--db", str(tiny_evolved_copy), "--resume"])
     assert result.exit_code == 0, result.output
     plan = result.output.split("Plan:\n", 1)[1].splitlines()
-    assert plan[0].startswith("  baseline: 1 repetitions x 2 generations, 0 evaluations")
+    assert plan[0].startswith("  baseline: 1 repetition x 2 generations, 0 evaluations")
     assert "(stored CPU time)" in plan[0]
     assert plan[2].startswith("  total: 0 evaluations")
 
