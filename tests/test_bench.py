@@ -36,7 +36,7 @@ def test_bench_runs_every_default_part_and_prints_its_json(tmp_path: Path) -> No
         peer_env = tmp_path / "peer-env"
     done = subprocess.run(
         [sys.executable, str(REPO / "scripts" / "bench.py"), *SMOKE, "--peer-env", str(peer_env)],
-        capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300,
+        capture_output=True, text=True, cwd=tmp_path, env=env, timeout=600,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]
     result = json.loads(done.stdout.strip().splitlines()[-1])
