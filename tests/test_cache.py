@@ -176,8 +176,8 @@ def test_a_resumed_run_reuses_what_the_database_simulated(tmp_path: Path) -> Non
     db = tmp_path / "r.db"
     paired = tmp_path / "paired.toml"
     text = CONFIG.read_text(encoding="utf-8")
-    section = "[protocol.evolution]\n"
-    paired.write_text(text.replace(section, f"{section}paired = true\n"), encoding="utf-8")
+    assert "\npaired = false" in text  # the protocol's default, turned on here
+    paired.write_text(text.replace("\npaired = false", "\npaired = true", 1), encoding="utf-8")
     _evolve(db, "--experiment", "baseline", "--config", str(paired))
     _evolve(db, "--experiment", "battery", "--config", str(paired))
     with open_store(db, create=False) as store:
