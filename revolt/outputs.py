@@ -10,14 +10,17 @@ things:
 - an existing file is replaced only by a file of the same kind (text by text, a PNG by a
   PNG, ...) unless ``force`` is given, so a typo cannot turn a database or a video into a
   CSV file;
+- a character or block device, a FIFO or a socket is never a target (not even with
+  ``force``): it is neither opened (a FIFO would hang) nor renamed over;
 - a file is written under a temporary name in its own folder and renamed over the target
   only once it is complete, so a failure (a full disk, an exception, Ctrl-C) leaves either
   the old file or the new one, never half a file.
 
-Failures are one-line errors: a wrong path (a missing folder, a folder where a file is
-wanted) is a :class:`~revolt.errors.UsageError` (exit 2); a file system that refuses (full,
-read-only, no permission, I/O error) is a runtime :class:`~revolt.errors.RevoltError`
-(exit 1).
+Folders: a folder named as one (``analyze --out DIR``) is created with its parents; the
+folder of a named file must exist. Failures are one-line errors: a wrong path (a missing
+folder, a folder where a file is wanted) is a :class:`~revolt.errors.UsageError` (exit
+2); a file system that refuses (full, read-only, no permission, I/O error) is a runtime
+:class:`~revolt.errors.RevoltError` (exit 1).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import errno
 import os
 import secrets
 import shutil
+import stat
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -41,6 +45,7 @@ __all__ = [
     "KINDS",
     "Outputs",
     "describe_file",
+    "special_kind",
     "write_error",
 ]
 
@@ -74,6 +79,13 @@ KINDS: dict[str, str] = {
     "gif": "gif",
     "mp4": "mp4",
 }
+# Files that are not files: writing one would replace a device or hang on a pipe.
+_SPECIAL: tuple[tuple[Callable[[int], bool], str], ...] = (
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISFIFO, "a FIFO (named pipe)"),
+    (stat.S_ISSOCK, "a socket"),
+)
 # Errors that say the path itself is wrong, which the user fixes by giving another one.
 _PATH_ERRORS = {errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.ENAMETOOLONG}
 
@@ -111,14 +123,26 @@ class Outputs:
         real = self._not_protected(path)
         if real.is_dir():
             raise UsageError(f"cannot write {path}: it is a folder")
+        _refuse_special(path, real)
+        if not real.parent.is_dir():
+            raise UsageError(f"cannot write {path}: folder {path.parent} does not exist")
         if real.exists() and not self.force:
             _check_kind(path, real, kind)
         return real
+
+    def check_planned(self, target: str | Path, kind: str) -> None:
+        """:meth:`check` for a file in a folder the command will create (see ``make_folder``).
+
+        A missing folder holds nothing to protect, so only a file already there is judged.
+        """
+        if Path(os.path.realpath(target)).parent.is_dir():
+            self.check(target, kind)
 
     def check_folder(self, folder: str | Path) -> None:
         """Refuse a folder to write into that is a protected file or any other file."""
         path = Path(folder)
         real = self._not_protected(path)
+        _refuse_special(path, real)
         if real.exists() and not real.is_dir():
             raise UsageError(f"cannot write into {path}: it is a file, not a folder")
 
@@ -185,6 +209,22 @@ def describe_file(path: str | Path) -> str:
     return _TEXT if _looks_like_text(head) else "binary data"
 
 
+def special_kind(path: str | Path) -> str | None:
+    """What an existing file that is neither a regular file nor a folder is, else None.
+
+    Judged by ``stat`` alone: opening a FIFO would wait for a writer, a device could be
+    anything. Symlinks are followed.
+    """
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return None
+    for test, what in _SPECIAL:
+        if test(mode):
+            return what
+    return None
+
+
 def write_error(path: Path, exc: OSError) -> RevoltError:
     """The one-line error for a failed write: exit 2 for a wrong path, 1 otherwise."""
     reason = exc.strerror or str(exc)
@@ -209,6 +249,13 @@ def _check_kind(path: Path, real: Path, kind: str) -> None:
         f"refusing to replace {path}: it is {found}, not a {kind} file; "
         "choose another path or give --force"
     )
+
+
+def _refuse_special(path: Path, real: Path) -> None:
+    """Never write to (or rename over) a device, FIFO or socket, even with ``force``."""
+    what = special_kind(real)
+    if what is not None:
+        raise UsageError(f"refusing to write {path}: it is {what}, not a regular file")
 
 
 def _same_file(real: Path, protected: Iterable[Path]) -> Path | None:

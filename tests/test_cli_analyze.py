@@ -129,6 +129,7 @@ def test_min_joints_takes_every_robot_with_that_many_or_more(
 
 def test_table_to_a_file_takes_the_format_from_the_suffix(database: Path, tmp_path: Path) -> None:
     out = tmp_path / "tables" / "summary.json"
+    out.parent.mkdir()  # a file's folder must exist (tests/test_special_files.py)
     result = run("--db", database, "--table", "summary", "--out", out)
     assert result.exit_code == 0, result.output
     assert json.loads(out.read_text())["table"] == "summary"

@@ -428,7 +428,6 @@ def save_figure(
     image, table = figure_files(path, fmt)
     outputs.check(image, fmt)
     outputs.check(table, "csv")
-    outputs.make_folder(path.parent)
     outputs.write_with(
         image, fmt, lambda temporary: result.figure.savefig(temporary, format=fmt, dpi=dpi)
     )

@@ -67,8 +67,9 @@ def write_report(
     if fmt not in REPORT_FORMATS:
         raise ConfigError("format", f"a report is one of {', '.join(REPORT_FORMATS)} (got {fmt})")
     outputs = outputs or Outputs()
+    outputs.check_folder(out)
     for path, kind in report_files(out, fmt):
-        outputs.check(path, kind)
+        outputs.check_planned(path, kind)
     outputs.make_folder(out)
     html = fmt == "html"
     result = ReportResult(out / (HTML_NAME if html else REPORT_NAME))

@@ -1,28 +1,36 @@
 """The ``revolt`` command line: a thin layer over the library.
 
-Each command lives in its own module and is registered here. Commands parse options and
-call the library; :class:`RevoltGroup` turns :class:`revolt.errors.RevoltError` into a
-one-line message with its exit code (2 for usage and config errors, 1 for runtime
-failures), so neither a user nor a cron log ever sees a traceback for bad input. SIGTERM
-(what cron, systemd, Kubernetes and CI send) is handled like Ctrl-C: the command stops
-cleanly with one line and exit code 143 (130 for Ctrl-C).
+Each command lives in its own module, registered here and imported only when it runs, so
+the program starts fast, a stop signal during start-up finds nothing half done, and a
+spawned worker that imports this package imports no command's libraries. Commands parse
+options and call the library; :class:`RevoltGroup` turns
+:class:`revolt.errors.RevoltError` into a one-line message with its exit code (2 for usage
+and config errors, 1 for runtime failures), so neither a user nor a cron log ever sees a
+traceback for bad input. SIGTERM (what cron, systemd, Kubernetes and CI send) and SIGHUP
+(a closed terminal) are handled like Ctrl-C: the command stops cleanly with one line and
+exit code 143 or 129 (130 for Ctrl-C).
 """
 
 from __future__ import annotations
 
-import importlib
-import signal
+import os
 import sys
-import threading
-from collections.abc import Iterator
-from contextlib import contextmanager
-from types import FrameType
-from typing import Any
+
+from revolt import interrupts
+
+# Before anything heavy is imported: a stop signal during start-up is one line, no
+# traceback. Only when this is the program, not a library imported by a test runner.
+if os.path.basename(sys.argv[0]) in ("revolt", "__main__.py"):
+    interrupts.exit_quietly_on_stop()
+
+import importlib
+import select
+from typing import Any, NoReturn
 
 import click
 
 from revolt import __version__
-from revolt.errors import RevoltError, Terminated
+from revolt.errors import RevoltError
 
 
 class _RuntimeFailure(click.ClickException):
@@ -92,7 +100,10 @@ class RevoltGroup(click.Group):
     def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
         if cmd_name not in self.commands and cmd_name in self.lazy:
             module, attribute, _ = self.lazy[cmd_name]
-            command = getattr(importlib.import_module(module), attribute)
+            try:
+                command = getattr(importlib.import_module(module), attribute)
+            except KeyboardInterrupt as exc:  # `revolt --help` loads them outside invoke
+                stopped(exc)
             self.add_command(command, cmd_name)
         return self.commands.get(cmd_name)
 
@@ -113,43 +124,49 @@ class RevoltGroup(click.Group):
 
     def invoke(self, ctx: click.Context) -> Any:
         try:
-            with sigterm_as_interrupt():
+            with interrupts.stops_raise():
                 return super().invoke(ctx)
         except RevoltError as exc:
             failure = _UsageFailure if exc.exit_code == 2 else _RuntimeFailure
             raise failure(str(exc)) from None
         except KeyboardInterrupt as exc:
             # Commands with more to say (evolve) catch it themselves first.
-            terminated = isinstance(exc, Terminated)
-            click.echo("Terminated" if terminated else "Interrupted", err=True)
-            sys.exit(Terminated.exit_code if terminated else 130)
+            stopped(exc)
+        except BrokenPipeError:
+            if not _stdout_closed():
+                raise
+            # `revolt export --out - | head`: the reader has all it wanted; not an error.
+            _silence_stdout()
+            sys.exit(0)
 
 
-@contextmanager
-def sigterm_as_interrupt() -> Iterator[None]:
-    """Raise :class:`~revolt.errors.Terminated` on SIGTERM while the block runs.
+def stopped(exc: KeyboardInterrupt, hint: str = "") -> NoReturn:
+    """Say in one line that a stop signal ended the command, and exit with its code."""
+    word, code = interrupts.stop_line(exc)
+    click.echo(f"{word}{hint}", err=True)
+    sys.exit(code)
 
-    Only the main thread can handle signals; elsewhere SIGTERM keeps its default action.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGTERM, _terminate)
+
+def _stdout_closed() -> bool:
+    """Whether standard output is a pipe whose reader has gone (poll says POLLERR)."""
     try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(events & select.POLLERR for _, events in poller.poll(0))
+    except (OSError, ValueError):
+        return False
+
+
+def _silence_stdout() -> None:
+    """Point standard output at /dev/null, so the flush at exit finds no broken pipe."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 def _shortened(text: str, limit: int) -> str:
     """``text`` cut to ``limit`` characters, exactly as Click shortens a command's help."""
     return click.Command("placeholder", help=text).get_short_help_str(limit)
-
-
-def _terminate(_signum: int, _frame: FrameType | None) -> None:
-    # A second SIGTERM must not cut short the clean-up the first one started.
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    raise Terminated
 
 
 @click.group(cls=RevoltGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -163,4 +180,8 @@ def cli() -> None:
 
 def main() -> None:
     """Console entry point."""
-    cli()
+    try:
+        cli()
+    finally:
+        # Past the command (its clean-up done), a late signal only ends the process.
+        interrupts.exit_quietly_on_stop()

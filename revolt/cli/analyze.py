@@ -261,14 +261,18 @@ def _figure(
     outputs: Outputs,
 ) -> Written:
     chosen = _figure_format(fmt, out)
+    folder = None
     if out is None:
         target = Path(name)
     elif out.suffix.lower().lstrip(".") in FIGURE_FORMATS:
         target = out
-    else:  # a directory, made if needed
-        outputs.check_folder(out)
-        target = out / name
+    else:  # named as a folder: made if needed, once the figure is drawn
+        folder = out
+        outputs.check_folder(folder)
+        target = folder / name
     result = make_figure(name, data, options)
+    if folder is not None:
+        outputs.make_folder(folder)
     image, table = save_figure(result, target, chosen, outputs, options.dpi)
     lines = [f"note: {note}" for note in result.notes] + [f"wrote {image} and {table}"]
     return {"files": [str(image), str(table)], "notes": list(result.notes), "lines": lines}
@@ -290,7 +294,6 @@ def _table(
         outputs.check(out, _TABLE_KINDS[chosen])
     result = make_table(name, data, options)
     if out is not None:
-        outputs.make_folder(out.parent)
         outputs.write_text(out, render_text(result, chosen), _TABLE_KINDS[chosen])
         return {"files": [str(out)], "lines": [f"wrote {out}"]}
     if chosen == "rich":

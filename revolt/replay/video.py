@@ -9,7 +9,13 @@ positions, not from the camera's perspective, so its scale holds everywhere on i
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import struct
+import subprocess
+import tempfile
 from collections.abc import Sequence
+from fractions import Fraction
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -19,11 +25,18 @@ from revolt.body import Body
 from revolt.body.robogen import links
 from revolt.errors import ConfigError, UsageError
 from revolt.measures import Measures
-from revolt.replay.files import check_parent, opened
+from revolt.replay.files import check_parent
 from revolt.replay.trajectory import Tally
 from revolt.sim import Camera, ControlState, Frame, Scene
 
-__all__ = ["VIDEO_FORMATS", "VideoRecorder", "camera_distance", "robot_extent", "scale_bar"]
+__all__ = [
+    "VIDEO_FORMATS",
+    "VideoRecorder",
+    "camera_distance",
+    "mp4_problem",
+    "robot_extent",
+    "scale_bar",
+]
 
 #: Video file types :class:`VideoRecorder` writes.
 VIDEO_FORMATS = (".mp4", ".gif")
@@ -117,8 +130,9 @@ class VideoRecorder:
         self._sink.close()
 
     def close(self) -> None:
-        """Write what there is (a failed replay still leaves its frames so far)."""
-        self._sink.close()
+        """Stop the encoder after a failed replay (its file is discarded by the caller)."""
+        with contextlib.suppress(OSError):
+            self._sink.close()
 
     def _maybe_render(self, t: float) -> None:
         # Frames sit on the 1/fps grid; the tolerance absorbs the step sum's rounding.
@@ -190,31 +204,105 @@ class _FrameSink(Protocol):
 
 
 class _Mp4Sink:
-    """Streams frames to ffmpeg (H.264), so long runs do not pile up in memory."""
+    """Streams frames to ffmpeg (H.264), so long runs do not pile up in memory.
+
+    The encoder's failure is this sink's failure: its exit status is checked, and so is
+    the file it leaves (an MP4 whose boxes fill the file exactly), so a full disk never
+    passes for a video. Failures are :class:`OSError` naming the cause in one line, which
+    :meth:`revolt.outputs.Outputs.replacing` reports against the target (exit 1).
+    """
 
     def __init__(self, path: Path, fps: float) -> None:
-        import imageio.v2 as imageio
+        from imageio_ffmpeg import get_ffmpeg_exe
 
-        try:
-            self._writer: Any = imageio.get_writer(
-                str(path),
-                format="FFMPEG",
-                fps=fps,
-                codec="libx264",
-                macro_block_size=2,
-                ffmpeg_log_level="error",
-            )
-        except (OSError, RuntimeError) as exc:
-            raise UsageError(f"cannot write video {path}: {exc}") from None
+        self.path = path
+        self.fps = fps
+        # ffmpeg's messages go to a file, which (unlike a pipe) never fills up and blocks it.
+        self._log = tempfile.TemporaryFile()  # noqa: SIM115 (closed with the encoder)
+        self._command = [get_ffmpeg_exe(), "-nostdin", "-hide_banner", "-v", "error", "-y"]
+        self._process: subprocess.Popen[bytes] | None = None
         self._open = True
 
     def add(self, frame: Frame) -> None:
-        self._writer.append_data(frame)
+        process = self._process or self._start(frame.shape[1], frame.shape[0])
+        assert process.stdin is not None
+        try:
+            process.stdin.write(np.ascontiguousarray(frame, dtype=np.uint8).tobytes())
+        except OSError:  # the encoder has stopped (a full disk): say why it did
+            self._open = False
+            process.stdin.close()
+            process.wait()
+            raise self._failure(process.returncode) from None
 
     def close(self) -> None:
-        if self._open:
-            self._open = False
-            self._writer.close()
+        if not self._open:
+            return
+        self._open = False
+        process = self._process
+        if process is None:
+            return
+        assert process.stdin is not None
+        with contextlib.suppress(OSError):
+            process.stdin.close()
+        code = process.wait()
+        if code != 0:
+            raise self._failure(code)
+        problem = mp4_problem(self.path)
+        if problem is not None:
+            raise OSError(errno.EIO, f"the video encoder left {problem}")
+
+    def _start(self, width: int, height: int) -> subprocess.Popen[bytes]:
+        source = ["-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}"]
+        rate = ["-r", str(Fraction(self.fps).limit_denominator())]
+        # yuv420p needs even sides; quality as imageio's default (crf 25).
+        even = ["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"]
+        target = ["-an", "-c:v", "libx264", "-pix_fmt", "yuv420p", "-crf", "25", "-f", "mp4"]
+        try:
+            self._process = subprocess.Popen(
+                [*self._command, *source, *rate, "-i", "-", *even, *target, str(self.path)],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.DEVNULL,
+                stderr=self._log,
+                # Ctrl-C reaches the whole group: the encoder must not die before the
+                # replay stops it (the temporary file is removed either way).
+                start_new_session=True,
+            )
+        except OSError as exc:
+            raise OSError(exc.errno, f"cannot start the video encoder: {exc.strerror}") from None
+        return self._process
+
+    def _failure(self, code: int) -> OSError:
+        self._log.seek(0)
+        lines = self._log.read().decode("utf-8", "replace").strip().splitlines()
+        self._log.close()
+        if any("No space left on device" in line for line in lines):
+            return OSError(errno.ENOSPC, "No space left on device")
+        last = lines[-1].strip() if lines else "no message"
+        return OSError(errno.EIO, f"the video encoder failed (exit code {code}: {last})")
+
+
+def mp4_problem(path: str | Path) -> str | None:
+    """What is wrong with an MP4 file's top-level boxes (None if they are whole).
+
+    A complete file is a chain of boxes (size, type) that starts with ``ftyp``, holds a
+    ``moov`` (the index a player needs) and ends exactly at the end of the file; a file
+    cut short by a full disk fails one of these.
+    """
+    data = Path(path).read_bytes()
+    offset, kinds = 0, []
+    while offset + 8 <= len(data):
+        size, kind = struct.unpack(">I4s", data[offset : offset + 8])
+        if size == 1 and offset + 16 <= len(data):
+            size = struct.unpack(">Q", data[offset + 8 : offset + 16])[0]
+        if size < 8:
+            return "a damaged MP4 file"
+        kinds.append(kind)
+        offset += size
+    if not kinds or kinds[0] != b"ftyp":
+        return "no MP4 file" if data else "an empty file"
+    if offset != len(data):
+        return "an MP4 file cut short"
+    return None if b"moov" in kinds else "an MP4 file without its index (no moov box)"
 
 
 class _GifSink:
@@ -236,7 +324,7 @@ class _GifSink:
         from PIL import Image
 
         first, *rest = (Image.fromarray(frame) for frame in self.frames)
-        with opened(self.path, "wb") as handle:
+        with open(self.path, "wb") as handle:  # OSError: reported by the caller's Outputs
             first.save(
                 handle,
                 format="GIF",

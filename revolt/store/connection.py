@@ -27,6 +27,7 @@ from sqlalchemy.engine import URL, make_url
 from sqlalchemy.exc import ArgumentError, OperationalError, SQLAlchemyError
 
 from revolt.errors import RevoltError, StoreError, UsageError, WaitTimeout
+from revolt.outputs import special_kind
 from revolt.store.models import APPLICATION, SCHEMA_VERSION, Base, MetaModel
 
 __all__ = ["DEFAULT_CONNECT_TIMEOUT", "Engines", "connect", "database_error", "sqlite_file"]
@@ -131,6 +132,9 @@ def _check_sqlite_file(path: Path, create: bool, label: str) -> bool:
         return False
     if path.is_dir():
         raise UsageError(f"{label} is a directory, not a database file")
+    special = special_kind(path)
+    if special is not None:  # opening a FIFO would wait forever, a device is no database
+        raise UsageError(f"{label} is {special}, not a database file")
     with path.open("rb") as handle:
         header = handle.read(len(_SQLITE_MAGIC))
     if not header:
