@@ -2,7 +2,7 @@
 
 Exit codes: 0 success, 1 runtime failure (:class:`RevoltError`), 2 usage, configuration or
 unusable database (:class:`UsageError`, :class:`StoreError`), 130 Ctrl-C
-(``KeyboardInterrupt``), 143 SIGTERM (:class:`Terminated`).
+(``KeyboardInterrupt``), 143 SIGTERM (:class:`Terminated`), 129 SIGHUP (:class:`HungUp`).
 """
 
 from __future__ import annotations
@@ -82,3 +82,9 @@ class Terminated(KeyboardInterrupt):
     """
 
     exit_code = 143
+
+
+class HungUp(Terminated):
+    """SIGHUP (the terminal or SSH session closed), which stops a command like SIGTERM."""
+
+    exit_code = 129

@@ -16,7 +16,7 @@ from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from typing import Any
 
-from revolt import __version__
+from revolt import __version__, interrupts
 from revolt.config import MAX_NAME_LENGTH, ExperimentConfig, experiment_key
 from revolt.errors import ConfigError, LeaseLost, StoreError, UsageError
 from revolt.evolution import (
@@ -29,8 +29,9 @@ from revolt.evolution import (
 from revolt.executors import EvalTask, Executor, ExecutorSettings, Outcome, evaluate_tasks
 from revolt.executors import open_executor as _open_executor
 from revolt.executors.cache import PhenotypeCache
-from revolt.genotype import Genotype, LSystemVariation, from_json, to_json
+from revolt.genotype import Genotype, LSystemVariation, to_json
 from revolt.store import DEFAULT_STALE_AFTER, Lease, RobotRow, RunRecord, Store, robot_id
+from revolt.store.cells import decode_genotype
 from revolt.versions import platform_info
 
 Robot = Individual[Genotype, Outcome]
@@ -84,13 +85,17 @@ def run_experiments(
     """
     report = on_progress or (lambda _p: None)
     check_configs(configs)
-    _check_seed_sources(store, configs)
+    check_seed_sources(configs, lambda name: store.find_experiment(name) is not None, store.label)
+    # Everything read before anything is written: a stored cell that does not read back
+    # (cells.CorruptCell) leaves the database as it was, without an empty experiment.
+    cache = _cache(store, configs)
+    for config in configs:
+        _check_seed_genotypes(store, config)
     experiment_ids = [_prepare_experiment(store, config, resume) for config in configs]
     for config in configs:  # the whole plan is on show from the start
         for repetition in range(config.repetitions):
             generations = config.evolution.generations
             report(Progress(config.name, repetition, 0, generations, "waiting"))
-    cache = _cache(store, configs)
     with ExitStack() as stack:
         current: tuple[ExecutorSettings, Executor] | None = None
         for config, experiment_id in zip(configs, experiment_ids, strict=True):
@@ -160,17 +165,32 @@ def check_configs(configs: Sequence[ExperimentConfig]) -> None:
             )
 
 
-def _check_seed_sources(store: Store, configs: Sequence[ExperimentConfig]) -> None:
-    """An experiment seeded from another needs that one stored, or evolved before it."""
+def check_seed_sources(
+    configs: Sequence[ExperimentConfig], stored: Callable[[str], bool], label: str
+) -> None:
+    """An experiment seeded from another needs that one stored (``stored(name)``), or
+    evolved before it in ``configs``; ``label`` names the database in the message."""
     earlier: set[str] = set()
     for config in configs:
         source = config.evolution.seed_from
-        if source is not None and source not in earlier and store.find_experiment(source) is None:
+        if source is not None and source not in earlier and not stored(source):
             raise ConfigError(
                 f"{experiment_key(config.name)}.evolution.seed_from",
-                f"no experiment {source!r} in {store.label} or earlier in the config",
+                f"no experiment {source!r} in {label} or earlier in the config",
             )
         earlier.add(config.name)
+
+
+def _check_seed_genotypes(store: Store, config: ExperimentConfig) -> None:
+    """Read the stored genotypes a new experiment would start from (they must decode)."""
+    source = config.evolution.seed_from
+    if source is None or store.find_experiment(config.name) is not None:
+        return
+    found = store.find_experiment(source)
+    for repetition in range(config.repetitions):
+        run = store.find_run(found.id, repetition) if found is not None else None
+        if run is not None and run.status == "finished":
+            _seed_genotypes(store, config, repetition)
 
 
 def _seed_genotypes(
@@ -193,7 +213,7 @@ def _seed_genotypes(
             f"{source!r} repetition {repetition} keeps {len(members)} robots, fewer than "
             f"mu = {config.evolution.mu}",
         )
-    return [from_json(row.genotype_json) for row in members]
+    return [decode_genotype(row.genotype_json, row.id) for row in members]
 
 
 def _prepare_experiment(store: Store, config: ExperimentConfig, resume: bool) -> int:
@@ -244,30 +264,57 @@ def _run_repetition(
     if run is not None and run.status == "finished":
         _skip_finished(store, run, config, report)
         return
-    run_id = run.id if run is not None else store.create_run(experiment_id, repetition, seed)
-    # The lease comes first: a driver refused here has changed nothing about the run.
-    with store.holding(run_id, where.stale_after) as lease:
-        run = store.find_run(experiment_id, repetition)
-        if run is not None and run.status == "finished":  # finished before the lease came
-            _skip_finished(store, run, config, report)
+    meter = _Meter(config, repetition, report)
+    with ExitStack() as stack:
+        claimed = _claim(stack, where, experiment_id, (repetition, seed), run)
+        if isinstance(claimed, RunRecord):  # finished by another driver before the lease came
+            _skip_finished(store, claimed, config, report)
             return
-        meter = _Meter(config, repetition, report)
-        _evolve_run(where, config, run_id, seed, meter, lease)
+        _evolve_run(where, config, claimed, seed, meter)
     generations = config.evolution.generations
     final = meter.last or Progress(config.name, repetition, generations, generations, "")
     report(dataclasses.replace(final, status="finished", eta_s=0.0))
 
 
+def _claim(
+    stack: ExitStack,
+    where: _Where,
+    experiment_id: int,
+    repetition_seed: tuple[int, int],
+    run: RunRecord | None,
+) -> RunRecord | tuple[int, Lease]:
+    """Create (or find) the run, take its lease and mark it running: ``(run id, lease)``.
+
+    The lease comes first: a driver refused here has changed nothing about the run. The
+    steps are one as far as a stop signal is concerned (it waits until they are done):
+    stopped between them, the run would stay ``running`` with nothing to say otherwise.
+    Once they are done, the stack marks the run finished, interrupted or failed as it
+    closes (:func:`_status_on_exit`) and gives the lease back. A run that another driver
+    finished before the lease came is returned as it is stored, untouched.
+    """
+    store = where.store
+    repetition, seed = repetition_seed
+    with interrupts.deferred():
+        run_id = run.id if run is not None else store.create_run(experiment_id, repetition, seed)
+        lease = stack.enter_context(store.holding(run_id, where.stale_after))
+        now = store.find_run(experiment_id, repetition)
+        if now is not None and now.status == "finished":
+            return now
+        store.set_run_status(run_id, "running", lease)
+        stack.enter_context(_status_on_exit(store, run_id, lease))
+    return run_id, lease
+
+
 def _evolve_run(
     where: _Where,
     config: ExperimentConfig,
-    run_id: int,
+    claimed: tuple[int, Lease],
     seed: int,
     meter: _Meter,
-    lease: Lease,
 ) -> None:
     """Evolve a run whose lease is held from its last committed generation to the end."""
     store = where.store
+    run_id, lease = claimed
     cache = where.cache if config.executor.cache else None
     generations, repetition = config.evolution.generations, meter.repetition
     start = _stored_population(store, run_id)
@@ -276,20 +323,18 @@ def _evolve_run(
     else:
         # The initial population takes a whole generation's evaluations: show the run now.
         meter.report(Progress(config.name, repetition, 0, generations, "starting"))
-    store.set_run_status(run_id, "running", lease)
-    with _status_on_exit(store, run_id, lease):
-        if start is None or start.generation < generations:
-            seeds = _seed_genotypes(store, config, repetition) if start is None else None
-            evolve(
-                config.evolution,
-                LSystemVariation(config.genotype),
-                _evaluate_map(where.executor, cache, config, meter),
-                seed,
-                on_generation=_committer(store, run_id, meter, lease),
-                start=start,
-                new_id=lambda g, i: robot_id(config.name, repetition, g, i),
-                seeds=seeds,
-            )
+    if start is None or start.generation < generations:
+        seeds = _seed_genotypes(store, config, repetition) if start is None else None
+        evolve(
+            config.evolution,
+            LSystemVariation(config.genotype),
+            _evaluate_map(where.executor, cache, config, meter),
+            seed,
+            on_generation=_committer(store, run_id, meter, lease),
+            start=start,
+            new_id=lambda g, i: robot_id(config.name, repetition, g, i),
+            seeds=seeds,
+        )
 
 
 def _skip_finished(
@@ -372,7 +417,8 @@ def _individual(row: RobotRow) -> Robot:
         bool(extra.get("reused", False)),
         key if isinstance(key, str) else None,
     )
-    return Individual(row.id, from_json(row.genotype_json), row.parents, row.born, outcome)
+    genotype = decode_genotype(row.genotype_json, row.id)
+    return Individual(row.id, genotype, row.parents, row.born, outcome)
 
 
 def _row(individual: Robot) -> RobotRow:

@@ -35,7 +35,8 @@ from revolt.analysis.style import LINE_COLOUR, line_key
 from revolt.body import Robot, add_key
 from revolt.config import ExperimentConfig
 from revolt.errors import UsageError
-from revolt.genotype import Genotype, from_json
+from revolt.genotype import Genotype
+from revolt.store.cells import decode_genotype
 
 #: Descriptors whose change the table spells out (stored integers, so a change is exact).
 COUNTED = ("size", "joints", "bricks")
@@ -185,8 +186,8 @@ def _line_of_descent(
         if not parents:
             steps.append((current, (), Birth("initial", (), {})))
             return steps, genotypes
-        child = from_json(genotypes[current])
-        birth = describe_birth(child, [(p, from_json(genotypes[p])) for p in parents])
+        child = decode_genotype(genotypes[current], current)
+        birth = describe_birth(child, [(p, decode_genotype(genotypes[p], p)) for p in parents])
         steps.append((current, parents, birth))
         current = line_parent(birth, parents)
 

@@ -12,13 +12,25 @@ from typing import Any
 import click
 from rich.console import Console
 
+from revolt.cli import stopped
 from revolt.cli.options import config_options, db_option, open_db, workers_option
 from revolt.cli.progress import ProgressDisplay
 from revolt.config import ExperimentConfig, load_config
-from revolt.errors import RevoltError, Terminated, UsageError
-from revolt.experiment import ExperimentExists, check_configs, refuse_stored, run_experiments
+from revolt.errors import RevoltError, UsageError
+from revolt.experiment import (
+    ExperimentExists,
+    check_configs,
+    check_seed_sources,
+    refuse_stored,
+    run_experiments,
+)
 from revolt.plan import Plan, make_plan, stored_rates
 from revolt.store import DEFAULT_STALE_AFTER, Store, sqlite_file
+
+#: What a stopped evolution adds to its one line.
+RESUME_HINT = (
+    ": every committed generation is kept; run the same command with --resume to continue."
+)
 
 
 @click.command()
@@ -108,6 +120,11 @@ def evolve(
         overrides["executor"] = executor_overrides
     configs = load_config(config_path, profile, list(experiments) or None, overrides)
     check_configs(configs)
+    new_file = sqlite_file(db)
+    if new_file is not None and not new_file.exists():
+        # A database about to be created holds no experiment: refuse a config that needs
+        # one before the file exists (a config error writes nothing).
+        check_seed_sources(configs, lambda _name: False, db)
 
     console = Console(highlight=False)
     fresh = _fresh(db)
@@ -125,13 +142,7 @@ def evolve(
                     configs, store, resume=resume, on_progress=display, stale_after=stale_after
                 )
         except KeyboardInterrupt as exc:
-            terminated = isinstance(exc, Terminated)
-            click.echo(
-                f"{'Terminated' if terminated else 'Interrupted'}: every committed generation "
-                "is kept; run the same command with --resume to continue.",
-                err=True,
-            )
-            sys.exit(Terminated.exit_code if terminated else 130)
+            stopped(exc, RESUME_HINT)
         label = store.label
     click.echo(f"Done: {', '.join(c.name for c in configs)} stored in {label}")
 

@@ -18,14 +18,15 @@ import contextlib
 import math
 import multiprocessing as mp
 import os
-import signal
 import threading
 import time
 from collections.abc import Sequence
+from multiprocessing import resource_tracker
 from multiprocessing.connection import Connection, wait
 from types import TracebackType
 from typing import Any
 
+from revolt import interrupts
 from revolt.errors import ConfigError, EngineUnavailable, RevoltError
 from revolt.executors.task import (
     EvaluateFn,
@@ -58,10 +59,9 @@ def _worker_main(conn: Connection, evaluate_fn: EvaluateFn) -> None:
     against the batch's timeout. A parent that is gone ends the worker quietly: at once
     if it dies, or at the next message.
     """
-    # Ctrl-C and SIGTERM may reach the whole process group; the parent alone decides what
-    # stops (it kills its workers itself).
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    # Ctrl-C, SIGTERM and SIGHUP may reach the whole process group; the parent alone
+    # decides what stops (it kills its workers itself). They were blocked since the spawn.
+    interrupts.ignore_in_child()
     _exit_with_parent()
     opened: set[str] = set()
     try:
@@ -113,7 +113,12 @@ class _Worker:
         self.process = context.Process(
             target=_worker_main, args=(child, evaluate_fn), daemon=True, name="revolt-eval"
         )
-        self.process.start()
+        # Started first: starting it unblocks SIGINT and SIGTERM, which must stay blocked
+        # while the worker is spawned (it inherits them blocked and never sees one while it
+        # imports).
+        resource_tracker.ensure_running()
+        with interrupts.blocked():
+            self.process.start()
         child.close()  # so the parent sees EOF when the worker dies
         self.ready = False
         self.task: list[int] | None = None

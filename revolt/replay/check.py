@@ -18,6 +18,7 @@ from revolt.errors import ConfigError
 from revolt.measures import Measures
 from revolt.sim import ControlState, Job, Recorder, Scene, SimSettings, simulate
 from revolt.store import RobotRecord
+from revolt.store.cells import decode_genotype
 from revolt.versions import platform_differences
 
 __all__ = [
@@ -181,6 +182,7 @@ def prepare(record: RobotRecord, duration: float | None = None) -> PreparedRepla
     """Rebuild a stored robot; ``duration`` (s) overrides the stored simulated time."""
     config = record.config
     simulation = config.simulation
+    decode_genotype(record.row.genotype_json, record.row.id)  # a damaged cell says where
     if duration is not None:
         simulation = _with_duration(simulation, duration)
     robot = develop_json(record.row.genotype_json, config.genotype, config.body)

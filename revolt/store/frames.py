@@ -7,7 +7,6 @@ frames whatever order their runs were written in.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from typing import Any
 
@@ -17,6 +16,7 @@ from sqlalchemy.orm import Session
 
 from revolt.config import ExperimentConfig
 from revolt.measures import FLAG_MEASURES, FLOAT_MEASURES
+from revolt.store.cells import NUMBER, decode
 from revolt.store.models import (
     EvaluationModel,
     ExperimentModel,
@@ -129,10 +129,16 @@ def _reused_shares(session: Session) -> dict[int, float]:
     """Per run: the share of its robots taken from the cache (runs that record it)."""
     totals: dict[int, list[float]] = {}
     rows = session.execute(
-        select(GenerationModel.run_id, GenerationModel.evaluations, GenerationModel.stats)
+        select(
+            GenerationModel.run_id,
+            GenerationModel.index,
+            GenerationModel.evaluations,
+            GenerationModel.stats,
+        )
     )
-    for run_id, evaluations, stats in rows:
-        reused = json.loads(stats).get("reused")
+    for run_id, index, evaluations, stats in rows:
+        where = f"run {run_id} generation {index}"
+        reused = decode(stats, "generation", where, "stats").get("reused")
         if isinstance(reused, int | float):
             total = totals.setdefault(run_id, [0.0, 0.0])
             total[0] += reused
@@ -153,6 +159,7 @@ def cost_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.Dat
             ExperimentModel.name,
             RunModel.repetition,
             RobotModel.born,
+            RobotModel.id,
             _evaluation("lifetime"),
             _evaluation("extra"),
         )
@@ -162,10 +169,10 @@ def cost_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.Dat
         .order_by(ExperimentModel.name, RunModel.repetition, RobotModel.born, RobotModel.ordinal)
     )
     records = []
-    for name, repetition, born, lifetime, extra in session.execute(
+    for name, repetition, born, robot_id, lifetime, extra in session.execute(
         query.where(_only(experiment_ids))
     ):
-        cost = json.loads(extra)
+        cost = decode(extra, "evaluation", robot_id, "extra")
         reused = bool(cost.get("reused", False))
         records.append([name, repetition, born, lifetime, cost.get("cpu_s"), reused])
     frame = pd.DataFrame(records, columns=list(COST_COLUMNS))
@@ -199,9 +206,10 @@ def export_frame(session: Session, experiment_ids: Sequence[int] | None) -> pd.D
     descriptor_rows = []
     for row in rows:
         values = list(row[:-1])
-        values[5] = ";".join(json.loads(values[5]))
+        robot_id = values[4]
+        values[5] = ";".join(decode(values[5], "robot", robot_id, "parents", list, str))
         records.append(values)
-        descriptor_rows.append(json.loads(row[-1]))
+        descriptor_rows.append(decode(row[-1], "robot", robot_id, "descriptors", dict, NUMBER))
     frame = _frame(records, EXPORT_COLUMNS)
     return _with_descriptors(frame, descriptor_rows)
 

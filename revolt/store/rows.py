@@ -30,6 +30,7 @@ from revolt.measures import (
     quartiles,
     valid_mask,
 )
+from revolt.store.cells import NUMBER, decode
 from revolt.store.models import (
     EvaluationModel,
     ExperimentModel,
@@ -98,17 +99,19 @@ def robot_row(robot: RobotModel, evaluation: EvaluationModel) -> RobotRow:
     stored = {name: getattr(evaluation, name) for name in MEASURE_NAMES}
     for name in FLOAT_MEASURES:
         stored[name] = nan_if_none(stored[name])
-    stored["final_pose"] = json.loads(stored["final_pose"])
-    extra = json.loads(getattr(evaluation, "extra"))  # noqa: B009 (a derived column)
+    pose = stored["final_pose"]
+    stored["final_pose"] = decode(pose, "evaluation", robot.id, "final_pose", list, NUMBER)
+    # getattr: a derived column
+    extra = decode(getattr(evaluation, "extra"), "evaluation", robot.id, "extra")  # noqa: B009
     for name in extra.pop(NEGATIVE_ZERO, []):
         stored[name] = -0.0
     return RobotRow(
         id=robot.id,
         genotype_json=robot.genotype,
-        parents=tuple(json.loads(robot.parents)),
+        parents=tuple(decode(robot.parents, "robot", robot.id, "parents", list, str)),
         born=robot.born,
         measures=Measures.from_dict(stored),
-        descriptors=json.loads(robot.descriptors),
+        descriptors=decode(robot.descriptors, "robot", robot.id, "descriptors", dict, NUMBER),
         extra=extra,
     )
 
@@ -194,14 +197,16 @@ def experiment_record(
         config=parsed_config(model, label),
         version=model.version,
         created=model.created,
-        platform={} if info is None else dict(json.loads(info.info)),
+        platform={} if info is None else decode(info.info, "platform", model.name, "info"),
     )
 
 
 def parsed_config(model: ExperimentModel, label: str) -> ExperimentConfig:
     """The stored config, parsed; one this revolt cannot read is refused by version."""
     try:
-        return ExperimentConfig.from_stored(json.loads(model.config))
+        return ExperimentConfig.from_stored(
+            decode(model.config, "experiment", model.name, "config")
+        )
     except (ConfigError, ValueError) as exc:
         raise StoreError(
             f"experiment {model.name!r} in {label} was written by revolt "

@@ -22,7 +22,7 @@ from sqlalchemy import func, insert, select
 from sqlalchemy.exc import IntegrityError, SQLAlchemyError
 from sqlalchemy.orm import Session
 
-from revolt import __version__
+from revolt import __version__, interrupts
 from revolt.config import ExperimentConfig
 from revolt.errors import ConfigError, RevoltError, StoreError, UsageError
 from revolt.measures import (
@@ -392,8 +392,9 @@ class Store:
             )
         return stored[0]
 
-    def known_outcomes(self) -> list[tuple[str, Measures]]:
-        """Every stored evaluation that records its job key: ``(key, measures)``.
+    def known_outcomes(self) -> list[tuple[str, Measures, str | None, str]]:
+        """Every stored evaluation that records its job key: ``(key, measures, checksum,
+        robot id)``, the checksum None where it was stored without one.
 
         What a driver seeds its cache with, so that a robot simulated by an earlier run
         of the database (with the same settings: they are part of the key) is not
@@ -403,13 +404,14 @@ class Store:
         query = select(RobotModel, EvaluationModel).join(
             EvaluationModel, rows.evaluation_column("robot_id") == RobotModel.id
         )
-        known: list[tuple[str, Measures]] = []
+        known: list[tuple[str, Measures, str | None, str]] = []
         with self._reading() as session:
             for robot, evaluation in session.execute(query.where(extra.like('%"key"%'))):
                 row = rows.robot_row(robot, evaluation)
-                key = row.extra.get("key")
+                key, checksum = row.extra.get("key"), row.extra.get("sum")
                 if isinstance(key, str):
-                    known.append((key, row.measures))
+                    text = checksum if isinstance(checksum, str) else None
+                    known.append((key, row.measures, text, row.id))
         return known
 
     # --- overviews and frames --------------------------------------------------------------
@@ -457,17 +459,26 @@ class Store:
 
     @contextmanager
     def _writing(self, conflict: str = "") -> Iterator[Session]:
-        """A session in one transaction, committed at the end or rolled back on any error."""
-        try:
-            with Session(self._engines.write, expire_on_commit=False) as session, session.begin():
-                yield session
-        except RevoltError:
-            raise
-        except IntegrityError as exc:
-            message = conflict or f"{self.label}: constraint violated"
-            raise StoreError(f"{message} ({_first_line(exc)})") from None
-        except SQLAlchemyError as exc:
-            raise database_error(exc, f"{self.label}: cannot write") from None
+        """A session in one transaction, committed at the end or rolled back on any error.
+
+        A stop signal (Ctrl-C, SIGTERM, SIGHUP) waits until the transaction is over: one
+        raised inside the driver's commit could otherwise leave the session half closed
+        and the status write that follows it failing.
+        """
+        with interrupts.deferred():
+            try:
+                with (
+                    Session(self._engines.write, expire_on_commit=False) as session,
+                    session.begin(),
+                ):
+                    yield session
+            except RevoltError:
+                raise
+            except IntegrityError as exc:
+                message = conflict or f"{self.label}: constraint violated"
+                raise StoreError(f"{message} ({_first_line(exc)})") from None
+            except SQLAlchemyError as exc:
+                raise database_error(exc, f"{self.label}: cannot write") from None
 
     def _run(self, session: Session, run_id: int) -> RunModel:
         run = session.get(RunModel, run_id)
