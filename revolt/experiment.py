@@ -28,8 +28,9 @@ from revolt.evolution import (
 )
 from revolt.executors import EvalTask, Executor, ExecutorSettings, Outcome, evaluate_tasks
 from revolt.executors import open_executor as _open_executor
-from revolt.executors.cache import PhenotypeCache
+from revolt.executors.cache import PhenotypeCache, outcome_checksum
 from revolt.genotype import Genotype, LSystemVariation, to_json
+from revolt.seeding import check_seed_genotypes, check_seed_sources, seed_genotypes, seeded_cache
 from revolt.store import DEFAULT_STALE_AFTER, Lease, RobotRow, RunRecord, Store, robot_id
 from revolt.store.cells import decode_genotype
 from revolt.versions import platform_info
@@ -69,8 +70,12 @@ def run_experiments(
     on_progress: ProgressCallback | None = None,
     open_executor: ExecutorFactory = _open_executor,
     stale_after: float = DEFAULT_STALE_AFTER,
+    on_notice: Callable[[str], None] | None = None,
 ) -> None:
     """Evolve every repetition of every experiment in ``configs`` into ``store``.
+
+    ``on_notice`` is told, in one line, what the user should know that stops nothing
+    (stored outcomes that fail their checksum).
 
     Without ``resume`` an experiment already in the store is refused; with it, a stored
     experiment must have been created with the same science config, and each of its runs
@@ -88,9 +93,9 @@ def run_experiments(
     check_seed_sources(configs, lambda name: store.find_experiment(name) is not None, store.label)
     # Everything read before anything is written: a stored cell that does not read back
     # (cells.CorruptCell) leaves the database as it was, without an empty experiment.
-    cache = _cache(store, configs)
+    cache = seeded_cache(store, configs, on_notice or (lambda _text: None))
     for config in configs:
-        _check_seed_genotypes(store, config)
+        check_seed_genotypes(store, config)
     experiment_ids = [_prepare_experiment(store, config, resume) for config in configs]
     for config in configs:  # the whole plan is on show from the start
         for repetition in range(config.repetitions):
@@ -116,15 +121,6 @@ class _Where:
     executor: Executor
     cache: PhenotypeCache | None
     stale_after: float
-
-
-def _cache(store: Store, configs: Sequence[ExperimentConfig]) -> PhenotypeCache | None:
-    """The drivers's cache, seeded with what the database already simulated (or None)."""
-    if not any(config.executor.cache for config in configs):
-        return None
-    cache = PhenotypeCache()
-    cache.seed(store.known_outcomes())
-    return cache
 
 
 class ExperimentExists(UsageError):
@@ -163,57 +159,6 @@ def check_configs(configs: Sequence[ExperimentConfig]) -> None:
                 f"the name is too long for its robot ids ({len(longest)} characters, as in "
                 f"'...{longest[-20:]}'; at most {MAX_NAME_LENGTH})",
             )
-
-
-def check_seed_sources(
-    configs: Sequence[ExperimentConfig], stored: Callable[[str], bool], label: str
-) -> None:
-    """An experiment seeded from another needs that one stored (``stored(name)``), or
-    evolved before it in ``configs``; ``label`` names the database in the message."""
-    earlier: set[str] = set()
-    for config in configs:
-        source = config.evolution.seed_from
-        if source is not None and source not in earlier and not stored(source):
-            raise ConfigError(
-                f"{experiment_key(config.name)}.evolution.seed_from",
-                f"no experiment {source!r} in {label} or earlier in the config",
-            )
-        earlier.add(config.name)
-
-
-def _check_seed_genotypes(store: Store, config: ExperimentConfig) -> None:
-    """Read the stored genotypes a new experiment would start from (they must decode)."""
-    source = config.evolution.seed_from
-    if source is None or store.find_experiment(config.name) is not None:
-        return
-    found = store.find_experiment(source)
-    for repetition in range(config.repetitions):
-        run = store.find_run(found.id, repetition) if found is not None else None
-        if run is not None and run.status == "finished":
-            _seed_genotypes(store, config, repetition)
-
-
-def _seed_genotypes(
-    store: Store, config: ExperimentConfig, repetition: int
-) -> list[Genotype] | None:
-    """Generation 0's genotypes when the experiment is seeded from another (else None)."""
-    source = config.evolution.seed_from
-    if source is None:
-        return None
-    key = f"{experiment_key(config.name)}.evolution.seed_from"
-    found = store.find_experiment(source)
-    run = store.find_run(found.id, repetition) if found is not None else None
-    if run is None or run.status != "finished":
-        raise ConfigError(key, f"experiment {source!r} has no finished repetition {repetition}")
-    last = store.last_generation(run.id)
-    members = last[1] if last is not None else []
-    if len(members) < config.evolution.mu:
-        raise ConfigError(
-            key,
-            f"{source!r} repetition {repetition} keeps {len(members)} robots, fewer than "
-            f"mu = {config.evolution.mu}",
-        )
-    return [decode_genotype(row.genotype_json, row.id) for row in members]
 
 
 def _prepare_experiment(store: Store, config: ExperimentConfig, resume: bool) -> int:
@@ -324,7 +269,7 @@ def _evolve_run(
         # The initial population takes a whole generation's evaluations: show the run now.
         meter.report(Progress(config.name, repetition, 0, generations, "starting"))
     if start is None or start.generation < generations:
-        seeds = _seed_genotypes(store, config, repetition) if start is None else None
+        seeds = seed_genotypes(store, config, repetition) if start is None else None
         evolve(
             config.evolution,
             LSystemVariation(config.genotype),
@@ -426,6 +371,7 @@ def _row(individual: Robot) -> RobotRow:
     extra: dict[str, Any] = {"cpu_s": outcome.cpu_s, "reused": outcome.reused}
     if outcome.key is not None:
         extra["key"] = outcome.key
+        extra["sum"] = outcome_checksum(outcome.key, outcome.measures)
     return RobotRow(
         id=individual.id,
         genotype_json=to_json(individual.genotype),

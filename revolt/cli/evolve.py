@@ -20,11 +20,11 @@ from revolt.errors import RevoltError, UsageError
 from revolt.experiment import (
     ExperimentExists,
     check_configs,
-    check_seed_sources,
     refuse_stored,
     run_experiments,
 )
 from revolt.plan import Plan, make_plan, stored_rates
+from revolt.seeding import check_seed_sources
 from revolt.store import DEFAULT_STALE_AFTER, Store, sqlite_file
 
 #: What a stopped evolution adds to its one line.
@@ -139,7 +139,12 @@ def evolve(
             # through it, and stops last, once they have exited.
             with ProgressDisplay(console, live=not quiet, wide=wide) as display, _resume_hint():
                 run_experiments(
-                    configs, store, resume=resume, on_progress=display, stale_after=stale_after
+                    configs,
+                    store,
+                    resume=resume,
+                    on_progress=display,
+                    stale_after=stale_after,
+                    on_notice=lambda text: click.echo(f"warning: {text}", err=True),
                 )
         except KeyboardInterrupt as exc:
             stopped(exc, RESUME_HINT)

@@ -8,6 +8,12 @@ setting, the engine and its version, and revolt's simulation-model version. Equa
 mean equal measures, so reusing them changes no result; the cache can be seeded from a
 database's stored evaluations, so it holds across generations, resumes, repetitions and
 experiments with the same settings.
+
+Each stored outcome carries a checksum of its key and measures (:func:`outcome_checksum`,
+``extra.sum`` in the database). A stored outcome is reused only while its measures still
+match it, so a speed edited by hand or a damaged row is simulated again instead of spreading
+into a new experiment. Outcomes stored before checksums existed have none and are trusted,
+as they were when they were written (they replay bit for bit either way).
 """
 
 from __future__ import annotations
@@ -21,7 +27,11 @@ from revolt.measures import Measures
 from revolt.sim import Job, engine_version
 from revolt.sim.engine import MODEL_VERSION
 
-__all__ = ["PhenotypeCache", "job_key", "reusable"]
+__all__ = ["PhenotypeCache", "StoredOutcome", "job_key", "outcome_checksum", "reusable"]
+
+#: A stored evaluation that records its job key: ``(key, measures, checksum or None,
+#: robot id)``, as :meth:`revolt.store.Store.known_outcomes` gives them.
+StoredOutcome = tuple[str, Measures, str | None, str]
 
 #: Settings added after keys were first stored, with the value that means the behaviour
 #: from before. At that value a setting is left out of the key, so the keys stored in
@@ -46,6 +56,14 @@ def job_key(job: Job) -> str:
         "urdf": job.urdf,
     }
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def outcome_checksum(key: str, measures: Measures) -> str:
+    """The hex SHA-256 of a job key and its measures, to the last bit of every float."""
+    exact = {name: _exact(value) for name, value in measures.to_dict().items()}
+    exact["final_pose"] = [_exact(value) for value in measures.final_pose]
+    text = json.dumps({"key": key, "measures": exact}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
@@ -82,7 +100,17 @@ class PhenotypeCache:
         if reusable(measures):
             self._known.setdefault(key, measures)
 
-    def seed(self, known: Iterable[tuple[str, Measures]]) -> None:
-        """Add stored outcomes (key, measures), as a resumed or later driver starts."""
-        for key, measures in known:
-            self.put(key, measures)
+    def seed(self, known: Iterable[StoredOutcome]) -> list[str]:
+        """Add stored outcomes, as a resumed or later driver starts.
+
+        Returns the ids of the robots whose stored measures no longer match their
+        checksum: they are left out, so their jobs are simulated again. One stored without
+        a checksum is trusted.
+        """
+        damaged: list[str] = []
+        for key, measures, checksum, robot in known:
+            if checksum is not None and checksum != outcome_checksum(key, measures):
+                damaged.append(robot)
+            else:
+                self.put(key, measures)
+        return damaged
