@@ -110,6 +110,8 @@ def maximum_size_genotypes(
 
 def calibrate(config: ExperimentConfig, samples: int, seed: int, executor: Executor) -> Calibration:
     """Simulate ``samples`` maximum-size robots without a battery limit and summarise."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError("seed", f"an integer >= 0 (got {seed!r})")
     genotypes = maximum_size_genotypes(config, samples, np.random.default_rng(seed))
     unlimited = dataclasses.replace(
         config, simulation=dataclasses.replace(config.simulation, capacity=UNLIMITED)

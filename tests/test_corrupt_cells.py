@@ -94,7 +94,10 @@ def test_evolve_on_a_damaged_baseline_leaves_nothing_behind(
     edit(db, "UPDATE evaluation SET final_pose = 'notjson' WHERE robot_id = 'baseline-r0-g1-i2'")
     before = dump(db)
     result = run(*EVOLVE, "--experiment", "battery", "--db", db, "--workers", "0", "--quiet")
-    one_line(result, "table evaluation, row baseline-r0-g1-i2, column final_pose")
+    assert result.exit_code == 2, result.output
+    errors = [line for line in result.output.splitlines() if line.startswith("Error: ")]
+    assert len(errors) == 1 and result.output.strip().endswith(errors[0]), result.output
+    assert "table evaluation, row baseline-r0-g1-i2, column final_pose" in errors[0]
     assert dump(db) == before  # no battery experiment, no run, no lease
 
 
@@ -103,7 +106,7 @@ def test_the_decoder_checks_json_shape_and_items() -> None:
     assert decode("[NaN, 2]", "t", 1, "c", list, (int, float))[1] == 2
     for text, shape, items, problem in [
         (None, dict, None, "not valid JSON (no text)"),
-        ("[true]", list, (int, float), "holds a value that is not a number"),
+        ("[true]", list, (int, float), "not a number: True"),
         ("3", dict, None, "expected an object, found a number"),
     ]:
         with pytest.raises(CorruptCell, match=r"table t, row 1, column c: ") as caught:

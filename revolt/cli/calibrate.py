@@ -10,7 +10,12 @@ from rich.console import Console
 from rich.table import Table
 
 from revolt.calibration import PAPER_RATIO, calibrate
-from revolt.cli.options import config_options, json_option, workers_option
+from revolt.cli.options import (
+    config_options,
+    json_option,
+    warn_if_oversubscribed,
+    workers_option,
+)
 from revolt.cli.parsing import flags_for
 from revolt.config import load_config
 from revolt.executors import open_executor
@@ -55,7 +60,9 @@ def calibrate_command(
         overrides["simulation.engine"] = engine
     selected = [experiment] if experiment else None
     config = load_config(config_path, profile, selected, overrides)[0]
-    with flags_for({"samples": "--samples"}), open_executor(config.executor) as executor:
+    warn_if_oversubscribed(config.executor)
+    flags = {"samples": "--samples", "seed": "--seed"}
+    with flags_for(flags), open_executor(config.executor) as executor:
         result = calibrate(config, samples, seed, executor)
     if as_json:
         click.echo(json.dumps(result.to_dict()))

@@ -13,7 +13,13 @@ import click
 from rich.console import Console
 
 from revolt.cli import stopped
-from revolt.cli.options import config_options, db_option, open_db, workers_option
+from revolt.cli.options import (
+    config_options,
+    db_option,
+    open_db,
+    warn_if_oversubscribed,
+    workers_option,
+)
 from revolt.cli.progress import ProgressDisplay
 from revolt.config import ExperimentConfig, load_config
 from revolt.errors import RevoltError, UsageError
@@ -65,7 +71,10 @@ RESUME_HINT = (
     type=click.FloatRange(min=0, min_open=True),
     default=DEFAULT_STALE_AFTER,
     show_default=True,
-    help="Seconds without a heartbeat after which another driver may take a run over.",
+    help=(
+        "Seconds without a heartbeat after which another driver may take this run over "
+        "(a takeover waits for the running driver's own value, not the caller's)."
+    ),
 )
 @click.option(
     "--yes",
@@ -120,6 +129,7 @@ def evolve(
         overrides["executor"] = executor_overrides
     configs = load_config(config_path, profile, list(experiments) or None, overrides)
     check_configs(configs)
+    warn_if_oversubscribed(configs[0].executor)
     new_file = sqlite_file(db)
     if new_file is not None and not new_file.exists():
         # A database about to be created holds no experiment: refuse a config that needs

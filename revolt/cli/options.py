@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
 from revolt.errors import WaitTimeout
 from revolt.outputs import Outputs
 from revolt.store import DEFAULT_CONNECT_TIMEOUT, Store, open_store, sqlite_file
+
+if TYPE_CHECKING:
+    from revolt.executors.settings import ExecutorSettings
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -115,3 +119,14 @@ def dpi_option(func: F) -> F:
         show_default=True,
         help="Resolution of drawn pictures, dots per inch (svg and pdf are vector).",
     )(func)
+
+
+def warn_if_oversubscribed(settings: ExecutorSettings) -> None:
+    """Say once when more pool workers are asked for than the machine has CPUs."""
+    cpus = os.cpu_count() or 1
+    if settings.kind == "pool" and settings.workers > cpus:
+        click.echo(
+            f"warning: {settings.workers} workers on {cpus} CPUs: the evaluations share the "
+            "CPUs, so more workers than CPUs only adds memory and start-up time",
+            err=True,
+        )

@@ -14,6 +14,11 @@ TOURNAMENTS = ("revolve", "distinct")
 PARENT_FITNESS = ("speed", "formulation")
 
 
+#: The largest mu or lambda: a thousand times the paper's 100. Each generation is held
+#: in memory and committed in one transaction, so a typo such as 1e8 must stop at once.
+MAX_POPULATION = 100_000
+
+
 @dataclass(frozen=True)
 class EvolutionSettings:
     """How one evolutionary run selects, varies and keeps robots.
@@ -91,8 +96,8 @@ class EvolutionSettings:
             raise ConfigError("seed_from", f"must be an experiment name (got {self.seed_from!r})")
         _check_choice("tournament", self.tournament, TOURNAMENTS)
         _check_choice("parent_fitness", self.parent_fitness, PARENT_FITNESS)
-        _check_int("mu", self.mu, low=1)
-        _check_int("lam", self.lam, low=1)
+        _check_int("mu", self.mu, low=1, high=MAX_POPULATION)
+        _check_int("lam", self.lam, low=1, high=MAX_POPULATION)
         _check_int("generations", self.generations, low=0)
         _check_int("tournament_k", self.tournament_k, low=1)
         if self.survivor_k is not None:
@@ -123,11 +128,13 @@ class EvolutionSettings:
         object.__setattr__(self, "hypervolume_reference", reference)
 
 
-def _check_int(name: str, value: Any, low: int) -> None:
+def _check_int(name: str, value: Any, low: int, high: int | None = None) -> None:
     if isinstance(value, bool) or not isinstance(value, int):
         raise ConfigError(name, f"must be an integer (got {value!r})")
     if value < low:
         raise ConfigError(name, f"must be >= {low} (got {value})")
+    if high is not None and value > high:
+        raise ConfigError(name, f"must be at most {high} (got {value})")
 
 
 def _check_float(name: str, value: Any) -> float:

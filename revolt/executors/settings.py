@@ -12,6 +12,11 @@ __all__ = ["EXECUTOR_KINDS", "ExecutorSettings"]
 EXECUTOR_KINDS = ("pool", "ray")
 
 
+#: The most worker processes one driver starts: each is a Python process with its own
+#: engine, so far more than the machine's cores only slows it down (or exhausts memory).
+MAX_WORKERS = 512
+
+
 @dataclass(frozen=True)
 class ExecutorSettings:
     """Where evaluations run. None of it changes results, so it is not compared on resume.
@@ -35,8 +40,8 @@ class ExecutorSettings:
             raise ConfigError("kind", f"one of 'pool', 'ray' (got {self.kind!r})")
         if isinstance(self.workers, bool) or not isinstance(self.workers, int):
             raise ConfigError("workers", f"an integer >= 0 (got {self.workers!r})")
-        if self.workers < 0:
-            raise ConfigError("workers", f"an integer >= 0 (got {self.workers})")
+        if not 0 <= self.workers <= MAX_WORKERS:
+            raise ConfigError("workers", f"an integer in 0..{MAX_WORKERS} (got {self.workers})")
         if not isinstance(self.cache, bool):
             raise ConfigError("cache", f"true or false (got {self.cache!r})")
         timeout = self.timeout

@@ -64,8 +64,9 @@ def decode(
         raise CorruptCell(table, row, column, f"expected {_NAMES[shape]}, found {found}")
     if items is not None:
         elements: Any = value.values() if isinstance(value, dict) else value
-        if not all(_of(element, items) for element in elements):
-            raise CorruptCell(table, row, column, f"holds a value that is not {_name(items)}")
+        for element in elements:
+            if not _of(element, items):
+                raise CorruptCell(table, row, column, f"not {_name(items)}: {element!r}")
     return value
 
 
