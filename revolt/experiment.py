@@ -10,9 +10,8 @@ robots and measures an uninterrupted run gives.
 from __future__ import annotations
 
 import dataclasses
-import time
 from collections.abc import Callable, Iterator, Sequence
-from contextlib import ExitStack, contextmanager
+from contextlib import ExitStack, contextmanager, nullcontext
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,37 +29,35 @@ from revolt.executors import EvalTask, Executor, ExecutorSettings, Outcome, eval
 from revolt.executors import open_executor as _open_executor
 from revolt.executors.cache import PhenotypeCache, outcome_checksum
 from revolt.genotype import Genotype, LSystemVariation, to_json
+from revolt.meter import Meter, Progress, ProgressCallback
 from revolt.seeding import check_seed_genotypes, check_seed_sources, seed_genotypes, seeded_cache
-from revolt.store import DEFAULT_STALE_AFTER, Lease, RobotRow, RunRecord, Store, robot_id
+from revolt.store import (
+    DEFAULT_STALE_AFTER,
+    Lease,
+    RobotRow,
+    RunRecord,
+    Store,
+    robot_id,
+    sqlite_file,
+)
 from revolt.store.cells import decode_genotype
+from revolt.store.reserve import Reserve
 from revolt.versions import platform_info
+
+__all__ = [
+    "ExperimentExists",
+    "Progress",
+    "ProgressCallback",
+    "check_configs",
+    "check_finished",
+    "experiment_seeds",
+    "refuse_stored",
+    "run_experiments",
+]
 
 Robot = Individual[Genotype, Outcome]
 #: Starts the executor of given settings (a context manager); tests swap it.
 ExecutorFactory = Callable[[ExecutorSettings], Any]
-
-
-@dataclass(frozen=True)
-class Progress:
-    """One line of the live display: where a run is and how fast it goes."""
-
-    experiment: str
-    repetition: int
-    generation: int  # last committed generation (0 = the initial population)
-    generations: int
-    status: str  # "waiting", "starting", "running", "resumed", "finished", "skipped"
-    evaluations: int = 0  # evaluations done by this process for this run
-    evals_per_s: float = 0.0
-    best_speed: float | None = None
-    hypervolume: float | None = None
-    eta_s: float | None = None
-    batch_done: int = 0  # robots of the batch in progress answered so far
-    batch_size: int = 0  # 0: no batch in progress
-    batch_reused: int = 0  # of those, taken from the cache
-    reused: int = 0  # robots reused from the cache by this process for this run
-
-
-ProgressCallback = Callable[[Progress], None]
 
 
 def run_experiments(
@@ -101,7 +98,7 @@ def run_experiments(
         for repetition in range(config.repetitions):
             generations = config.evolution.generations
             report(Progress(config.name, repetition, 0, generations, "waiting"))
-    with ExitStack() as stack:
+    with Reserve(sqlite_file(store.label)) as reserve, ExitStack() as stack:
         current: tuple[ExecutorSettings, Executor] | None = None
         for config, experiment_id in zip(configs, experiment_ids, strict=True):
             if current is None or current[0] != config.executor:
@@ -109,18 +106,19 @@ def run_experiments(
                 current = (config.executor, stack.enter_context(open_executor(config.executor)))
             seeds = experiment_seeds(config)
             for repetition, seed in enumerate(seeds):
-                where = _Where(store, current[1], cache, stale_after)
+                where = _Where(store, current[1], cache, stale_after, reserve)
                 _run_repetition(where, config, experiment_id, repetition, seed, report)
 
 
 @dataclass(frozen=True)
 class _Where:
-    """Where a run's work goes: the store, the executor, the cache and the lease's limit."""
+    """Where a run's work goes: store, executor, cache, lease limit, room for the last writes."""
 
     store: Store
     executor: Executor
     cache: PhenotypeCache | None
     stale_after: float
+    reserve: Reserve
 
 
 class ExperimentExists(UsageError):
@@ -209,7 +207,7 @@ def _run_repetition(
     if run is not None and run.status == "finished":
         _skip_finished(store, run, config, report)
         return
-    meter = _Meter(config, repetition, report)
+    meter = Meter(config, repetition, report)
     with ExitStack() as stack:
         claimed = _claim(stack, where, experiment_id, (repetition, seed), run)
         if isinstance(claimed, RunRecord):  # finished by another driver before the lease came
@@ -228,25 +226,26 @@ def _claim(
     repetition_seed: tuple[int, int],
     run: RunRecord | None,
 ) -> RunRecord | tuple[int, Lease]:
-    """Create (or find) the run, take its lease and mark it running: ``(run id, lease)``.
+    """Create (or find) the run, take its lease (a refused driver has changed nothing) and
+    mark it running: ``(run id, lease)``; a run finished meanwhile comes back untouched.
 
-    The lease comes first: a driver refused here has changed nothing about the run. The
-    steps are one as far as a stop signal is concerned (it waits until they are done):
-    stopped between them, the run would stay ``running`` with nothing to say otherwise.
-    Once they are done, the stack marks the run finished, interrupted or failed as it
-    closes (:func:`_status_on_exit`) and gives the lease back. A run that another driver
-    finished before the lease came is returned as it is stored, untouched.
+    A stop signal waits for these steps (stopped between them, the run would stay
+    ``running``); then the stack marks it finished, interrupted or failed as it closes.
     """
     store = where.store
     repetition, seed = repetition_seed
     with interrupts.deferred():
         run_id = run.id if run is not None else store.create_run(experiment_id, repetition, seed)
-        lease = stack.enter_context(store.holding(run_id, where.stale_after))
+        # A new run is stored "running" and known to this driver alone: failing to take
+        # its lease (a full disk) marks it failed without one. A stored one is left as is.
+        guard = _status_on_exit(store, run_id, None, where.reserve, True) if run is None else None
+        with guard or nullcontext():
+            lease = stack.enter_context(store.holding(run_id, where.stale_after))
         now = store.find_run(experiment_id, repetition)
         if now is not None and now.status == "finished":
             return now
         store.set_run_status(run_id, "running", lease)
-        stack.enter_context(_status_on_exit(store, run_id, lease))
+        stack.enter_context(_status_on_exit(store, run_id, lease, where.reserve))
     return run_id, lease
 
 
@@ -255,7 +254,7 @@ def _evolve_run(
     config: ExperimentConfig,
     claimed: tuple[int, Lease],
     seed: int,
-    meter: _Meter,
+    meter: Meter,
 ) -> None:
     """Evolve a run whose lease is held from its last committed generation to the end."""
     store = where.store
@@ -325,22 +324,33 @@ def _span(indices: Sequence[int]) -> str:
 
 
 @contextmanager
-def _status_on_exit(store: Store, run_id: int, lease: Lease) -> Iterator[None]:
-    """Leave the run ``finished``, ``interrupted`` (Ctrl-C, SIGTERM) or ``failed``.
+def _status_on_exit(
+    store: Store,
+    run_id: int,
+    lease: Lease | None,
+    reserve: Reserve,
+    only_failure: bool = False,
+) -> Iterator[None]:
+    """Leave the run ``finished`` (unless ``only_failure``), ``interrupted`` (a stop signal)
+    or ``failed``; a driver that lost its lease leaves the status to the one that took over.
 
-    A driver that lost its lease leaves the status to the driver that took the run over.
+    The reserve is freed first: a full disk is the likeliest failure, and these last writes
+    (and the lease's release after them) need room.
     """
     try:
         yield
     except LeaseLost:
         raise
     except KeyboardInterrupt:
+        reserve.free()
         store.set_run_status(run_id, "interrupted", lease)
         raise
     except BaseException:
+        reserve.free()
         store.set_run_status(run_id, "failed", lease)
         raise
-    store.set_run_status(run_id, "finished", lease)
+    if not only_failure:
+        store.set_run_status(run_id, "finished", lease)
 
 
 def _stored_population(store: Store, run_id: int) -> Population[Genotype, Outcome] | None:
@@ -383,73 +393,8 @@ def _row(individual: Robot) -> RobotRow:
     )
 
 
-class _Meter:
-    """Counts evaluations and times generations for the progress display."""
-
-    #: Seconds between two reports of a batch's progress (the display redraws 4 times a s).
-    EVERY = 0.25
-
-    def __init__(self, config: ExperimentConfig, repetition: int, report: ProgressCallback):
-        self.config = config
-        self.repetition = repetition
-        self.report = report
-        self.evaluations = 0
-        self.reused = 0
-        self.started = time.perf_counter()
-        self.generation_started = self.started
-        self.generations_done = 0
-        self.last: Progress | None = None
-        self._reported = 0.0
-
-    def counted(self, outcomes: Sequence[Outcome]) -> None:
-        self.evaluations += len(outcomes)
-        self.reused += sum(1 for outcome in outcomes if outcome.reused)
-
-    def batch(self, done: int, total: int, reused: int) -> None:
-        """Show how far the batch in progress is (at most every :attr:`EVERY` seconds)."""
-        now = time.perf_counter()
-        if done < total and now - self._reported < self.EVERY:
-            return
-        self._reported = now
-        generations = self.config.evolution.generations
-        base = self.last or Progress(self.config.name, self.repetition, 0, generations, "")
-        status = "running" if self.last is not None else "starting"
-        self.report(
-            dataclasses.replace(
-                base, status=status, batch_done=done, batch_size=total, batch_reused=reused
-            )
-        )
-
-    def generation_time(self) -> float:
-        now = time.perf_counter()
-        elapsed, self.generation_started = now - self.generation_started, now
-        return elapsed
-
-    def committed(self, result: GenerationResult[Genotype, Outcome]) -> None:
-        self.generations_done += 1
-        elapsed = time.perf_counter() - self.started
-        total = self.config.evolution.generations
-        remaining = total - result.generation
-        per_generation = elapsed / self.generations_done
-        best = result.stats.get("speed_max")
-        self.last = Progress(
-            experiment=self.config.name,
-            repetition=self.repetition,
-            generation=result.generation,
-            generations=total,
-            status="running",
-            evaluations=self.evaluations,
-            evals_per_s=self.evaluations / elapsed if elapsed > 0 else 0.0,
-            best_speed=best,
-            hypervolume=result.hypervolume,
-            eta_s=remaining * per_generation,
-            reused=self.reused,
-        )
-        self.report(self.last)
-
-
 def _evaluate_map(
-    executor: Executor, cache: PhenotypeCache | None, config: ExperimentConfig, meter: _Meter
+    executor: Executor, cache: PhenotypeCache | None, config: ExperimentConfig, meter: Meter
 ) -> Callable[[list[Genotype]], list[Outcome]]:
     def evaluate_map(genotypes: list[Genotype]) -> list[Outcome]:
         tasks = [EvalTask.of(config, to_json(g)) for g in genotypes]
@@ -461,7 +406,7 @@ def _evaluate_map(
 
 
 def _committer(
-    store: Store, run_id: int, meter: _Meter, lease: Lease
+    store: Store, run_id: int, meter: Meter, lease: Lease
 ) -> Callable[[GenerationResult[Genotype, Outcome]], None]:
     def commit(result: GenerationResult[Genotype, Outcome]) -> None:
         born = [individual.measures for individual in result.offspring]

@@ -20,7 +20,7 @@ from rich.console import Console
 from revolt.cli import cli
 from revolt.cli.progress import ProgressDisplay
 from revolt.config import ExperimentConfig
-from revolt.experiment import Progress
+from revolt.meter import Progress
 from revolt.store import open_store
 
 REPO = Path(__file__).resolve().parents[1]

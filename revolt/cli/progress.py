@@ -27,7 +27,7 @@ from rich.table import Table
 from rich.text import Text
 
 from revolt.cli.tables import Column, fitted_table
-from revolt.experiment import Progress
+from revolt.meter import Progress
 
 # The live table's columns; rank 0 always shows, higher ranks are left out first when the
 # terminal is narrow.
