@@ -41,7 +41,7 @@ from revolt.store import (
     sqlite_file,
 )
 from revolt.store.cells import decode_genotype
-from revolt.store.reserve import Reserve
+from revolt.store.reserve import Reserve, kept
 from revolt.versions import platform_info
 
 __all__ = [
@@ -98,7 +98,7 @@ def run_experiments(
         for repetition in range(config.repetitions):
             generations = config.evolution.generations
             report(Progress(config.name, repetition, 0, generations, "waiting"))
-    with Reserve(sqlite_file(store.label)) as reserve, ExitStack() as stack:
+    with kept(sqlite_file(store.label)) as reserve, ExitStack() as stack:
         current: tuple[ExecutorSettings, Executor] | None = None
         for config, experiment_id in zip(configs, experiment_ids, strict=True):
             if current is None or current[0] != config.executor:

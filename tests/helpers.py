@@ -1,12 +1,14 @@
 """What several test modules share: a recording recorder, variants of the tiny profile,
-and fresh PostgreSQL databases."""
+fresh PostgreSQL databases, filling a file system, and checking one-line CLI errors."""
 
 from __future__ import annotations
 
+import os
 import uuid
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
+from click.testing import CliRunner, Result
 from sqlalchemy import URL, create_engine, text
 
 from revolt.sim import ControlState, Pose, Scene
@@ -68,3 +70,37 @@ def fresh_pg_database(admin: URL) -> Iterator[str]:
             connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
     finally:
         engine.dispose()
+
+
+def fill_disk(path: Path, leave: int = 0) -> None:
+    """Take every free byte of the file system ``path`` is on, then give ``leave`` back."""
+    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT)
+    try:
+        for chunk in (65536, 512):  # big writes first, then the last scraps
+            try:
+                while True:
+                    os.write(descriptor, b"\0" * chunk)
+            except OSError:
+                pass
+    finally:
+        os.close(descriptor)
+    if leave:
+        os.truncate(path, max(0, path.stat().st_size - leave))
+
+
+def cli(*args: str | Path) -> Result:
+    """Run ``revolt ARGS`` in this process with Click's runner."""
+    from revolt.cli import cli as group
+
+    return CliRunner().invoke(group, [str(arg) for arg in args])
+
+
+def assert_one_line(result: Result, code: int, *fragments: str) -> str:
+    """The command failed with ``code`` and one line ``Error: ...`` holding ``fragments``."""
+    assert result.exit_code == code, result.output
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("Error: "), result.output
+    assert "Traceback" not in result.output
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+    return lines[0]

@@ -4,7 +4,6 @@ unasked, or leave half a file; its failures are one line with the right exit cod
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -13,6 +12,7 @@ from typing import Any
 import pandas as pd
 import pytest
 from click.testing import CliRunner, Result
+from helpers import fill_disk
 
 from revolt.cli import cli
 from revolt.store import open_store
@@ -129,7 +129,7 @@ def test_a_full_disk_exits_1_and_leaves_no_file(
     filled_db: Path, tmpfs: Callable[..., Path]
 ) -> None:
     full = tmpfs(size="64k")
-    _fill(full / "filler")
+    fill_disk(full / "filler")
     for args in (
         ["export", "--out", full / "robots.csv"],
         ["analyze", "--table", "summary", "--format", "csv", "--out", full / "summary.csv"],
@@ -137,18 +137,6 @@ def test_a_full_disk_exits_1_and_leaves_no_file(
         result = run(*args, "--db", filled_db)
         assert_one_line(result, 1, "No space left on device")
         assert _listing(full) == ["filler"]
-
-
-def _fill(path: Path) -> None:
-    """Take every free byte of the file system ``path`` is on."""
-    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT)
-    try:
-        while True:
-            os.write(descriptor, b"\0" * 512)
-    except OSError:
-        pass
-    finally:
-        os.close(descriptor)
 
 
 def test_analyze_on_a_read_only_file_system_exits_1_in_one_line(

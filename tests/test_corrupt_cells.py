@@ -8,28 +8,14 @@ from contextlib import closing
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner, Result
+from helpers import assert_one_line, cli
 
-from revolt.cli import cli
 from revolt.errors import StoreError
 from revolt.store.cells import CorruptCell, decode
 
 REPO = Path(__file__).resolve().parents[1]
 ROBOT = "battery-r0-g2-i0"
 EVOLVE = ["evolve", "--config", str(REPO / "experiments.toml"), "--profile", "tiny"]
-
-
-def run(*args: str | Path) -> Result:
-    return CliRunner().invoke(cli, [str(arg) for arg in args])
-
-
-def one_line(result: Result, *fragments: str) -> None:
-    assert result.exit_code == 2, result.output
-    lines = result.output.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("Error: "), result.output
-    assert "Traceback" not in result.output
-    for fragment in fragments:
-        assert fragment in lines[0], lines[0]
 
 
 def edit(db: Path, sql: str, *values: object) -> None:
@@ -67,21 +53,23 @@ def test_a_damaged_cell_is_named_by_every_command_that_reads_it(
     before = dump(tiny_evolved_copy)
     where = f"damaged cell in table {table}, row {row}, column {column}: {problem}"
     for command in commands:
-        one_line(run(*COMMANDS[command], "--db", tiny_evolved_copy), where)
+        assert_one_line(cli(*COMMANDS[command], "--db", tiny_evolved_copy), 2, where)
     assert dump(tiny_evolved_copy) == before
 
 
 def test_damaged_generation_statistics_are_named_by_runs(tiny_evolved_copy: Path) -> None:
     edit(tiny_evolved_copy, "UPDATE generation SET stats = 'x' WHERE \"index\" = 1")
-    result = run("runs", "--db", tiny_evolved_copy)
-    one_line(result, "damaged cell in table generation, row run ", " generation 1, column stats")
+    result = cli("runs", "--db", tiny_evolved_copy)
+    assert_one_line(
+        result, 2, "damaged cell in table generation, row run ", " generation 1, column stats"
+    )
 
 
 @pytest.fixture(scope="module")
 def baseline_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A database holding the tiny baseline alone (evolved for real)."""
     db = tmp_path_factory.mktemp("baseline") / "baseline.db"
-    result = run(*EVOLVE, "--experiment", "baseline", "--db", db, "--workers", "0", "--quiet")
+    result = cli(*EVOLVE, "--experiment", "baseline", "--db", db, "--workers", "0", "--quiet")
     assert result.exit_code == 0, result.output
     return db
 
@@ -93,7 +81,7 @@ def test_evolve_on_a_damaged_baseline_leaves_nothing_behind(
     db.write_bytes(baseline_db.read_bytes())
     edit(db, "UPDATE evaluation SET final_pose = 'notjson' WHERE robot_id = 'baseline-r0-g1-i2'")
     before = dump(db)
-    result = run(*EVOLVE, "--experiment", "battery", "--db", db, "--workers", "0", "--quiet")
+    result = cli(*EVOLVE, "--experiment", "battery", "--db", db, "--workers", "0", "--quiet")
     assert result.exit_code == 2, result.output
     errors = [line for line in result.output.splitlines() if line.startswith("Error: ")]
     assert len(errors) == 1 and result.output.strip().endswith(errors[0]), result.output

@@ -4,7 +4,6 @@ database; once there is room again, --resume continues it."""
 
 from __future__ import annotations
 
-import os
 import sqlite3
 import subprocess
 import sys
@@ -13,7 +12,7 @@ from collections.abc import Callable
 from contextlib import closing
 from pathlib import Path
 
-from helpers import tiny_variant
+from helpers import fill_disk, tiny_variant
 
 
 def _rows(db: Path, sql: str) -> list[tuple[object, ...]]:
@@ -22,22 +21,6 @@ def _rows(db: Path, sql: str) -> list[tuple[object, ...]]:
             return list(connection.execute(sql))
     except sqlite3.Error:
         return []
-
-
-def _fill(path: Path) -> None:
-    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT)
-    try:
-        while True:
-            os.write(descriptor, b"\0" * 65536)
-    except OSError:
-        pass
-    try:
-        while True:
-            os.write(descriptor, b"\0" * 512)
-    except OSError:
-        pass
-    finally:
-        os.close(descriptor)
 
 
 def test_a_disk_full_at_the_first_commit_leaves_the_run_failed_and_free(
@@ -61,7 +44,7 @@ def test_a_disk_full_at_the_first_commit_leaves_the_run_failed_and_free(
         assert time.monotonic() < deadline
         time.sleep(0.02)
     assert (disk / ".run.db.reserve").stat().st_size > 0  # the room kept while it runs
-    _fill(disk / "filler")
+    fill_disk(disk / "filler")
     _, stderr = driver.communicate(timeout=300)
 
     assert driver.returncode == 1, stderr

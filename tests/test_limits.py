@@ -10,9 +10,8 @@ from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner, Result
+from helpers import assert_one_line, cli
 
-from revolt.cli import cli
 from revolt.config import load_config
 from revolt.errors import ConfigError, RunBusy
 from revolt.store import open_store
@@ -22,20 +21,10 @@ EXPERIMENTS = REPO / "experiments.toml"
 TINY = ["--config", str(EXPERIMENTS), "--profile", "tiny"]
 
 
-def run(*args: str | Path) -> Result:
-    return CliRunner().invoke(cli, [str(arg) for arg in args])
-
-
-def one_line(result: Result, code: int, *fragments: str) -> None:
-    assert result.exit_code == code, result.output
-    lines = result.output.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("Error: "), result.output
-    for fragment in fragments:
-        assert fragment in lines[0], lines[0]
-
-
 def test_a_negative_calibration_seed_is_a_usage_error() -> None:
-    one_line(run("calibrate", *TINY, "--seed", "-5", "--samples", "1"), 2, "--seed", "got -5")
+    assert_one_line(
+        cli("calibrate", *TINY, "--seed", "-5", "--samples", "1"), 2, "--seed", "got -5"
+    )
 
 
 @pytest.mark.parametrize("key", ["mu", "lam"])
@@ -46,14 +35,14 @@ def test_populations_are_bounded(key: str) -> None:
 
 def test_workers_are_bounded_and_nothing_is_written(tmp_path: Path) -> None:
     db = tmp_path / "never.db"
-    one_line(run("calibrate", *TINY, "--samples", "1", "--workers", "100000"), 2, "workers")
-    one_line(run("evolve", *TINY, "--workers", "100000", "--db", db), 2, "workers", "100000")
+    assert_one_line(cli("calibrate", *TINY, "--samples", "1", "--workers", "100000"), 2, "workers")
+    assert_one_line(cli("evolve", *TINY, "--workers", "100000", "--db", db), 2, "workers", "100000")
     assert not db.exists()
 
 
-def test_more_workers_than_cpus_warn_in_one_line() -> None:
+def test_more_workers_than_cpus_warn_in_assert_one_line() -> None:
     workers = (os.cpu_count() or 1) + 1
-    result = run("calibrate", *TINY, "--samples", "1", "--workers", str(workers), "--json")
+    result = cli("calibrate", *TINY, "--samples", "1", "--workers", str(workers), "--json")
     assert result.exit_code == 0, result.output
     warnings = [line for line in result.output.splitlines() if line.startswith("warning:")]
     assert warnings == [
@@ -70,8 +59,10 @@ def test_a_seed_from_error_creates_no_database(tmp_path: Path, source: str) -> N
         text.replace("[experiments.battery]\n", f'[experiments.battery]\nseed_from = "{source}"\n')
     )
     db = tmp_path / "never.db"
-    result = run("evolve", "--config", config, "--profile", "tiny", "--db", db)
-    one_line(result, 2, "experiments.battery.evolution.seed_from", f"no experiment '{source}'")
+    result = cli("evolve", "--config", config, "--profile", "tiny", "--db", db)
+    assert_one_line(
+        result, 2, "experiments.battery.evolution.seed_from", f"no experiment '{source}'"
+    )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["seeded.toml"]
 
 

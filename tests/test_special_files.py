@@ -17,23 +17,9 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner, Result
-
-from revolt.cli import cli
+from helpers import assert_one_line, cli
 
 ROBOT = "battery-r0-g2-i1"  # in the shared tiny evolution and in filled_db
-
-
-def run(*args: str | Path) -> Result:
-    return CliRunner().invoke(cli, [str(arg) for arg in args])
-
-
-def one_line(result: Result, code: int, *fragments: str) -> None:
-    assert result.exit_code == code, result.output
-    lines = result.output.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("Error: "), result.output
-    for fragment in fragments:
-        assert fragment in lines[0], lines[0]
 
 
 def _device(path: Path, kind: int, major: int, minor: int) -> None:
@@ -94,8 +80,8 @@ def test_a_special_file_is_never_a_target_even_with_force(
     before = os.stat(target)
     swapped = [str(target) if a in ("X", "X.png") else a for a in args]
     for force in ([], ["--force"]):
-        result = run(*swapped, "--db", tiny_evolved_db, *force)
-        one_line(result, 2, f"refusing to write {target}: it is {what}")
+        result = cli(*swapped, "--db", tiny_evolved_db, *force)
+        assert_one_line(result, 2, f"refusing to write {target}: it is {what}")
         after = os.stat(target)
         assert (after.st_mode, after.st_ino, after.st_rdev) == (
             before.st_mode,
@@ -113,8 +99,8 @@ def test_a_report_with_a_special_file_inside_is_refused_before_anything(
     report.mkdir()
     what, make = SPECIALS[special]
     make(report / "speed.csv", listening)
-    result = run("analyze", "--db", filled_db, "--all", "--no-videos", "--out", report)
-    one_line(result, 2, f"rep/speed.csv: it is {what}")
+    result = cli("analyze", "--db", filled_db, "--all", "--no-videos", "--out", report)
+    assert_one_line(result, 2, f"rep/speed.csv: it is {what}")
     assert [p.name for p in report.iterdir()] == ["speed.csv"]
 
 
@@ -148,10 +134,10 @@ def test_a_missing_folder_is_refused_by_every_command_and_a_named_folder_is_made
         ["analyze", "--table", "summary", "--format", "csv", "--out", missing / "s.csv"],
         ["replay", ROBOT, "--trajectory", missing / "t.csv"],
     ):
-        one_line(run(*args, "--db", filled_db), 2, f"folder {missing} does not exist")
+        assert_one_line(cli(*args, "--db", filled_db), 2, f"folder {missing} does not exist")
         assert not missing.exists()
     named = tmp_path / "figs" / "speed"
-    done = run("analyze", "--db", filled_db, "--figure", "speed", "--out", named)
+    done = cli("analyze", "--db", filled_db, "--figure", "speed", "--out", named)
     assert done.exit_code == 0, done.output
     assert sorted(p.name for p in named.iterdir()) == ["speed.csv", "speed.png"]
 

@@ -3,13 +3,13 @@ stays: the encoder's exit status and the file it leaves are both checked."""
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from helpers import fill_disk
 
 from revolt.replay.video import mp4_problem
 
@@ -28,19 +28,6 @@ def replay(db: Path, video: Path) -> subprocess.CompletedProcess[str]:
     )
 
 
-def _leave_free(filler: Path, free: int) -> None:
-    """Fill the file system ``filler`` is on, then give back ``free`` bytes."""
-    descriptor = os.open(filler, os.O_WRONLY | os.O_CREAT)
-    try:
-        while True:
-            os.write(descriptor, b"\0" * 4096)
-    except OSError:
-        pass
-    finally:
-        os.close(descriptor)
-    os.truncate(filler, max(0, filler.stat().st_size - free))
-
-
 @pytest.fixture(scope="module")
 def good_video(tiny_evolved_db: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     video = tmp_path_factory.mktemp("video") / "v.mp4"
@@ -55,7 +42,7 @@ def test_a_full_disk_exits_1_in_one_line_and_keeps_the_old_video(
     tiny_evolved_db: Path, good_video: Path, tmpfs: Callable[..., Path], share: float
 ) -> None:
     full = tmpfs(size="512k", files={"v.mp4": good_video})
-    _leave_free(full / "filler", int(good_video.stat().st_size * share))
+    fill_disk(full / "filler", leave=int(good_video.stat().st_size * share))
     target = full / "v.mp4"
     done = replay(tiny_evolved_db, target)
     assert done.returncode == 1, done.stdout + done.stderr

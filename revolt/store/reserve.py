@@ -13,33 +13,21 @@ from __future__ import annotations
 
 import contextlib
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from types import TracebackType
 
-__all__ = ["RESERVE_BYTES", "Reserve"]
+__all__ = ["RESERVE_BYTES", "Reserve", "kept"]
 
 #: Enough for a status change and a lease release with their log frames, many times over.
 RESERVE_BYTES = 256 * 1024
 
 
 class Reserve:
-    """A file of :data:`RESERVE_BYTES` beside ``database`` (None: a server, no file)."""
+    """A file of :data:`RESERVE_BYTES` beside a database, while :func:`kept` holds it."""
 
-    def __init__(self, database: Path | None) -> None:
-        self.path = None if database is None else database.with_name(f".{database.name}.reserve")
-
-    def __enter__(self) -> Reserve:
-        if self.path is not None and not self._take(self.path):
-            self.path = None
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.free()
+    def __init__(self, path: Path | None) -> None:
+        self.path = path
 
     def free(self) -> None:
         """Give the room back to the file system (idempotent)."""
@@ -48,19 +36,30 @@ class Reserve:
                 self.path.unlink()
             self.path = None
 
-    @staticmethod
-    def _take(path: Path) -> bool:
-        try:
-            descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-        except OSError:
-            return False
-        try:
-            # Blocks the file system really holds for it (a sparse file would hold none).
-            os.posix_fallocate(descriptor, 0, RESERVE_BYTES)
-        except OSError:
-            os.close(descriptor)
-            with contextlib.suppress(OSError):
-                path.unlink()
-            return False
+
+@contextmanager
+def kept(database: Path | None) -> Iterator[Reserve]:
+    """Hold a reserve beside the SQLite file ``database`` (None: a server, no file)."""
+    path = None if database is None else database.with_name(f".{database.name}.reserve")
+    reserve = Reserve(path if path is not None and _take(path) else None)
+    try:
+        yield reserve
+    finally:
+        reserve.free()
+
+
+def _take(path: Path) -> bool:
+    try:
+        descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    except OSError:
+        return False
+    try:
+        # Blocks the file system really holds for it (a sparse file would hold none).
+        os.posix_fallocate(descriptor, 0, RESERVE_BYTES)
+    except OSError:
+        with contextlib.suppress(OSError):
+            path.unlink()
+        return False
+    finally:
         os.close(descriptor)
-        return True
+    return True
