@@ -3,9 +3,10 @@ code, no traceback, no run left "running", no lease, no process left behind.
 
 Each case is a real driver with a real worker, started in its own session (so a signal to
 its process group reaches nobody else), stopped at one of four moments found from the
-database, not from sleeps: while it starts (imports), while the initial population is
-evaluated, while a generation is being saved (the test holds SQLite's write lock, so the
-driver is stopped inside its commit) and right after a generation was committed.
+database and /proc, not from sleeps: while it starts (its handlers in place, imports
+running), while the initial population is evaluated, while a generation is being saved
+(the test holds SQLite's write lock, so the driver is stopped inside its commit) and right
+after a generation was committed.
 
 Every signal meets every moment; the delivery (to the process or to its group), the
 terminal (a pseudo-terminal or pipes) and the display (live or --quiet) vary across the
@@ -209,6 +210,18 @@ def _waiting_for_the_lock(driver: Driver) -> bool:
     return all("nanosleep" in sample for sample in samples)
 
 
+def _catches_stop_signals(pid: int) -> bool:
+    """Whether the process handles SIGINT, SIGTERM and SIGHUP (``SigCgt`` in its status):
+    true from the moment revolt's code runs, before Python has only its SIGINT handler."""
+    try:
+        with open(f"/proc/{pid}/status") as handle:
+            fields = dict(line.split(":", 1) for line in handle if ":" in line)
+    except OSError:
+        return False
+    caught = int(fields["SigCgt"].strip(), 16)
+    return all(caught >> (number - 1) & 1 for number, _ in SIGNALS.values())
+
+
 def _generations(db: Path) -> int:
     rows = _rows(db, "SELECT count(*) FROM generation")
     return int(rows[0][0]) if rows else 0  # type: ignore[call-overload]
@@ -227,7 +240,8 @@ def test_a_stop_signal_at_any_moment_stops_evolve_cleanly(
     number, code = SIGNALS[case.signal]
     driver = Driver(config, db, case)
     if case.moment == "start-up":
-        time.sleep(0.3)  # the interpreter is importing: no database yet
+        # revolt's handlers are in place and it is importing: no database yet.
+        driver.wait_for(lambda: _catches_stop_signals(driver.process.pid), "revolt's handlers")
         assert not db.exists()
         driver.send(number, case.group)
     elif case.moment == "evaluating":

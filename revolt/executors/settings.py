@@ -40,8 +40,10 @@ class ExecutorSettings:
             raise ConfigError("kind", f"one of 'pool', 'ray' (got {self.kind!r})")
         if isinstance(self.workers, bool) or not isinstance(self.workers, int):
             raise ConfigError("workers", f"an integer >= 0 (got {self.workers!r})")
-        if not 0 <= self.workers <= MAX_WORKERS:
-            raise ConfigError("workers", f"an integer in 0..{MAX_WORKERS} (got {self.workers})")
+        if self.workers < 0:
+            raise ConfigError("workers", f"an integer >= 0 (got {self.workers})")
+        if self.workers > MAX_WORKERS:
+            raise ConfigError("workers", f"at most {MAX_WORKERS} (got {self.workers})")
         if not isinstance(self.cache, bool):
             raise ConfigError("cache", f"true or false (got {self.cache!r})")
         timeout = self.timeout
