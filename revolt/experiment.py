@@ -236,15 +236,15 @@ def _claim(
     repetition, seed = repetition_seed
     with interrupts.deferred():
         run_id = run.id if run is not None else store.create_run(experiment_id, repetition, seed)
-        # A new run is stored "running" and known to this driver alone: failing to take
-        # its lease (a full disk) marks it failed without one. A stored one is left as is.
+        # A new run is stored "running" and known to this driver alone: a failure to take
+        # its lease or to mark it (a full disk) marks it failed. A stored one is left as is.
         guard = _status_on_exit(store, run_id, None, where.reserve, True) if run is None else None
         with guard or nullcontext():
             lease = stack.enter_context(store.holding(run_id, where.stale_after))
-        now = store.find_run(experiment_id, repetition)
-        if now is not None and now.status == "finished":
-            return now
-        store.set_run_status(run_id, "running", lease)
+            now = store.find_run(experiment_id, repetition)
+            if now is not None and now.status == "finished":
+                return now
+            store.set_run_status(run_id, "running", lease)
         stack.enter_context(_status_on_exit(store, run_id, lease, where.reserve))
     return run_id, lease
 
