@@ -276,3 +276,16 @@ def test_a_stop_signal_at_any_moment_stops_evolve_cleanly(
     while any(os.path.exists(f"/proc/{pid}") for pid in driver.children):
         assert time.monotonic() < deadline, f"processes left: {driver.children}"
         time.sleep(0.05)
+
+
+def test_a_worker_imports_no_command_plotting_or_analysis_library() -> None:
+    # What a spawned worker imports: this package (the parent's __main__ under the console
+    # script) and the pool's worker loop; the less it loads, the sooner it ignores signals.
+    code = (
+        "import sys, revolt.cli, revolt.executors.pool, revolt.executors.task\n"
+        "print(sorted(m for m in ('matplotlib', 'scipy', 'pandas', 'sqlalchemy', 'rich')"
+        " if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"

@@ -10,14 +10,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
-
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
-from matplotlib.patches import Patch, Rectangle
+from typing import TYPE_CHECKING, Any
 
 from revolt.body.develop import Body, Module
 from revolt.body.modules import BRICK, CORE, HINGE, SENSOR
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch, Rectangle
+
+# matplotlib is imported where a drawing is made: the evaluation workers import the body
+# package but never draw, and importing it would cost each of them a second at start-up.
 
 FACE_COLOURS = {CORE: "#f5c400", BRICK: "#1f4fd8", HINGE: "#d62020", SENSOR: "#8c8c8c"}
 #: The formats a drawing can be written in (by the file's suffix); svg and pdf are vector.
@@ -46,6 +49,8 @@ def draw_body(body: Body, ax: Any, *, title: str | None = None) -> None:
 
 
 def _patch(module: Module, body: Body) -> Rectangle:
+    from matplotlib.patches import Rectangle
+
     along, across = FOOTPRINT[module.kind]
     # Vertical facings swap the footprint's sides on the page.
     width, height = (along, across) if module.direction[0] != 0 else (across, along)
@@ -68,6 +73,8 @@ def _patch(module: Module, body: Body) -> Rectangle:
 
 def key_handles() -> list[Any]:
     """Legend entries for what a drawing shows: each kind of module and the links."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
     def box(label: str, kind: str, hatch: str | None = None) -> Patch:
         return Patch(facecolor=FACE_COLOURS[kind], edgecolor="black", hatch=hatch, label=label)
@@ -96,6 +103,8 @@ def body_figure(
     body: Body, *, title: str | None = None, dpi: int = 100, size: float = 3.5
 ) -> Figure:
     """A figure of ``body`` (``size`` inches wide) with its title and the key below it."""
+    from matplotlib.figure import Figure
+
     figure = Figure(figsize=(size, size + 0.6), dpi=dpi, layout="constrained")
     draw_body(body, figure.add_subplot())
     if title is not None:
