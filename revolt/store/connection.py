@@ -234,7 +234,7 @@ def _inspect(engine: Engine, label: str, url: URL, timeout: float) -> tuple[set[
             raise WaitTimeout(
                 f"no answer from the database server {where}", waited, "timeout"
             ) from None
-        raise StoreError(f"{label} cannot be read ({_first_line(exc)})") from None
+        raise StoreError(f"{label} cannot be read ({first_line(exc)})") from None
     return names, _judge(names, meta, label)
 
 
@@ -289,7 +289,7 @@ def _engine(url: URL, label: str, **kwargs: Any) -> Engine:
     try:
         return create_engine(url, **kwargs)
     except (ArgumentError, ImportError) as exc:
-        raise UsageError(f"cannot open {label} ({_first_line(exc)})") from None
+        raise UsageError(f"cannot open {label} ({first_line(exc)})") from None
 
 
 def _frozen_engines(path: Path, label: str) -> Engines:
@@ -353,10 +353,11 @@ def database_error(exc: SQLAlchemyError, message: str) -> RevoltError:
     server) is a runtime error (exit 1); anything else means the database is not what
     revolt expects (:class:`StoreError`, exit 2).
     """
-    text = f"{message} ({_first_line(exc)})"
+    text = f"{message} ({first_line(exc)})"
     return RevoltError(text) if isinstance(exc, OperationalError) else StoreError(text)
 
 
-def _first_line(exc: BaseException) -> str:
+def first_line(exc: BaseException) -> str:
+    """The first line of a database error's message (the driver's own when it has one)."""
     text = str(getattr(exc, "orig", None) or exc)
     return text.strip().splitlines()[0] if text.strip() else type(exc).__name__

@@ -25,12 +25,8 @@ from sqlalchemy.orm import Session
 from revolt import __version__, interrupts
 from revolt.config import ExperimentConfig
 from revolt.errors import ConfigError, RevoltError, StoreError, UsageError
-from revolt.measures import (
-    BEST_BY,
-    Measures,
-    best_robot,
-)
-from revolt.store import frames, lease, rows
+from revolt.measures import BEST_BY, Measures, best_robot
+from revolt.store import connection, frames, lease, rows
 from revolt.store.connection import DEFAULT_CONNECT_TIMEOUT, Engines, connect, database_error
 from revolt.store.lease import DEFAULT_STALE_AFTER, Heartbeat, Lease, Owner
 from revolt.store.models import (
@@ -54,7 +50,6 @@ from revolt.store.records import (
 __all__ = ["BEST_BY", "DEFAULT_DATABASE", "Store", "open_store"]
 
 DEFAULT_DATABASE = "results.db"
-#: What :meth:`Store.best_robot` can rank by; the other objective breaks ties.
 _MAX_SEED = 2**63 - 1
 
 
@@ -476,7 +471,7 @@ class Store:
                 raise
             except IntegrityError as exc:
                 message = conflict or f"{self.label}: constraint violated"
-                raise StoreError(f"{message} ({_first_line(exc)})") from None
+                raise StoreError(f"{message} ({connection.first_line(exc)})") from None
             except SQLAlchemyError as exc:
                 raise database_error(exc, f"{self.label}: cannot write") from None
 
@@ -503,8 +498,3 @@ class Store:
 
 def _now() -> datetime:
     return datetime.now(UTC)
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(getattr(exc, "orig", None) or exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
