@@ -28,12 +28,10 @@ SMOKE = [
 
 @pytest.mark.slow
 def test_bench_runs_every_default_part_and_prints_its_json(tmp_path: Path) -> None:
-    env = {**os.environ, "TMPDIR": str(tmp_path)}
-    peer_env = Path.home() / ".cache" / "revolt-bench" / "revolve2"
-    if not any(peer_env.glob(".revolt-peer-*")):
-        # No Revolve2 at hand: the peer part must then skip itself, not install it.
-        env.update(PIP_NO_INDEX="1", PIP_FIND_LINKS="")
-        peer_env = tmp_path / "peer-env"
+    # The peer part is run for real by tests/test_peer.py; here, with no index to install
+    # from and an empty folder, it must skip itself in one line (and the suite stays short).
+    env = {**os.environ, "TMPDIR": str(tmp_path), "PIP_NO_INDEX": "1", "PIP_FIND_LINKS": ""}
+    peer_env = tmp_path / "peer-env"
     done = subprocess.run(
         [sys.executable, str(REPO / "scripts" / "bench.py"), *SMOKE, "--peer-env", str(peer_env)],
         capture_output=True, text=True, cwd=tmp_path, env=env, timeout=600,
