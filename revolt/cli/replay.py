@@ -24,7 +24,9 @@ from revolt.cli.options import (
 from revolt.cli.parsing import flags_for, parse_size, require_display
 from revolt.errors import RevoltError, UsageError
 from revolt.replay import (
+    HOLDING_SPEED,
     VIDEO_FORMATS,
+    EnergySplit,
     PreparedReplay,
     ReplayRecorder,
     ReplayResult,
@@ -34,6 +36,7 @@ from revolt.replay import (
     prepare,
     robot_extent,
     same_value,
+    split_run,
 )
 from revolt.sim.engine import viewer
 from revolt.sim.tasks import TaskSettings
@@ -41,6 +44,7 @@ from revolt.store import BEST_BY
 
 #: The settings these options set, for error messages that name the option.
 _FLAGS = {"duration": "--duration", "by": "--by", "fps": "--fps", "experiment": "--experiment"}
+_SPEED = click.FloatRange(min=0.0, min_open=True, max=1e3)
 
 _PATH = click.Path(dir_okay=False, path_type=Path)
 # What a stored robot id looks like (robot_id(): NAME-rR-gG-iI).
@@ -91,6 +95,19 @@ class _ReplayCommand(click.Command):
 @click.option("--size", default="320x240", show_default=True, help="Video size, WIDTHxHEIGHT.")
 @click.option("--gui", is_flag=True, help="Watch the run in PyBullet's window (needs a display).")
 @click.option("--duration", type=float, help="Simulated seconds instead of the stored ones.")
+@click.option(
+    "--energy-split",
+    is_flag=True,
+    help="Also split what the servos would draw under the electrical model into idle, "
+    "holding and moving (any stored measure).",
+)
+@click.option(
+    "--holding-speed",
+    type=_SPEED,
+    default=HOLDING_SPEED,
+    show_default=True,
+    help="With --energy-split: a servo slower than this (rad/s) holds its joint.",
+)
 @force_option
 def replay(
     robot_id: str | None,
@@ -108,6 +125,8 @@ def replay(
     size: str,
     gui: bool,
     duration: float | None,
+    energy_split: bool,
+    holding_speed: float,
     force: bool,
     dpi: int,
 ) -> None:
@@ -121,6 +140,13 @@ def replay(
     yaw (rad), one angle per joint (rad), power (mean W over the interval ending at that
     row) and charge (J left).
 
+    --energy-split divides what the servos would draw from the battery under the
+    electrical model (power = "electrical": idle currents, copper losses, no
+    regeneration) over the replayed run into idle (the controller and each servo's idle
+    current), holding (a servo slower than --holding-speed: torque at (nearly) zero
+    speed) and moving. It is a diagnostic, for a run charged by any measure: the run,
+    and when its battery ran dry, stay the stored measure's own.
+
     Files are never written over the database; each appears complete once the replay
     is done, and an existing file of another kind is replaced only with --force. A robot
     id that starts with '-' goes after '--'.
@@ -128,8 +154,11 @@ def replay(
     \b
     Example: revolt replay battery-r0-g2-i1 --video run.mp4 --trajectory run.csv
     Example: revolt replay --best --experiment battery --by charge --json
+    Example: revolt replay battery-r0-g2-i1 --energy-split
     """
     _check_choice(robot_id, best, experiment, by)
+    if holding_speed != HOLDING_SPEED and not energy_split:
+        raise UsageError("--holding-speed sets the split's threshold; add --energy-split")
     if gui:
         require_display()
     frame_size = parse_size(size)
@@ -153,11 +182,16 @@ def replay(
             _write_files(prepared, temporary, dpi)
             if gui:
                 recorders.append(_viewer(prepared))
-            result = prepared.run(recorders)
+            split = None
+            if energy_split:
+                result, split = split_run(prepared, holding_speed, recorders)
+            else:
+                result = prepared.run(recorders)
             if trajectory is not None:
                 trajectory.write_csv(temporary["trajectory"])
     # Each file is in place now (renamed over its target as the block ended).
-    _report(result, {what: str(path) for what, (path, _) in targets.items()}, as_json)
+    files = {what: str(path) for what, (path, _) in targets.items()}
+    _report(result, files, as_json, split, prepared.job.settings.power)
     if result.matched is False:
         changed = f" (recorded on another platform: {'; '.join(result.platform)})"
         raise RevoltError(
@@ -238,13 +272,23 @@ def _recorders(
     return trajectory, recorders
 
 
-def _report(result: ReplayResult, files: dict[str, str], as_json: bool) -> None:
+def _report(
+    result: ReplayResult,
+    files: dict[str, str],
+    as_json: bool,
+    split: EnergySplit | None,
+    power: str,
+) -> None:
     if as_json:
-        click.echo(json.dumps({**result.to_dict(), "files": files}, sort_keys=True))
+        extra = {} if split is None else {"energy_split": {**split.to_dict(), "power": power}}
+        click.echo(json.dumps({**result.to_dict(), "files": files, **extra}, sort_keys=True))
         return
     console = Console(highlight=False)
     console.print(_table(result))
     console.print(_verdict(result))
+    if split is not None:
+        console.print(_split_table(split))
+        console.print(_split_note(split, power))
     for kind, path in files.items():
         console.print(f"{kind}: {path}")
 
@@ -266,6 +310,34 @@ def _table(result: ReplayResult) -> Table:
         wrong = [d for d in result.differences if d.startswith("descriptors.")]
         table.add_row(f"descriptors ({len(names)})", "", "", "NO" if wrong else "yes")
     return table
+
+
+def _split_table(split: EnergySplit) -> Table:
+    table = Table(title="Electrical energy split (a diagnostic)")
+    table.add_column("part")
+    table.add_column("J", justify="right")
+    table.add_column("share", justify="right")
+    shares = split.shares()
+    parts = {
+        "idle": split.idle,
+        f"holding (< {split.threshold:g} rad/s)": split.holding,
+        "moving": split.moving,
+    }
+    for (name, joules), share in zip(parts.items(), shares.values(), strict=True):
+        table.add_row(name, f"{joules:.4g}", f"{share:.1%}")
+    table.add_row("total", f"{split.total:.4g}", "100.0%" if split.total > 0.0 else "-")
+    return table
+
+
+def _split_note(split: EnergySplit, power: str) -> str:
+    """What the split is, and how it relates to the experiment's own measure."""
+    what = (
+        "What the servos would draw under the electrical model over this run, "
+        "whatever measure charged it"
+    )
+    if power == "electrical":
+        return f"{what}: here the measure itself; the total is the energy it demanded."
+    return f"{what} (here power = {power!r}: the run and its lifetime are that measure's)."
 
 
 def _show(value: Any) -> str:

@@ -6,7 +6,9 @@
   charge), written as CSV;
 - :class:`VideoRecorder`: frames from the engine's software renderer, the camera on the
   core at a distance framed on the robot's extent (:func:`robot_extent`), a map of its
-  trail with a scale bar in a corner, written as mp4 or gif without a display or GPU.
+  trail with a scale bar in a corner, written as mp4 or gif without a display or GPU;
+- :func:`energy_split` (:mod:`revolt.replay.split`): where a stored robot's electrical
+  energy goes (idle, holding a joint still, moving), whatever measure charged its run.
 
 Recorders watch through the simulation's :class:`~revolt.sim.Recorder` hooks, which only
 read the world between steps, so recording never changes the result.
@@ -23,6 +25,13 @@ from revolt.replay.check import (
     replay,
     same_value,
 )
+from revolt.replay.split import (
+    HOLDING_SPEED,
+    EnergySplit,
+    SplitRecorder,
+    energy_split,
+    split_run,
+)
 from revolt.replay.trajectory import TrajectoryRecorder, euler_angles
 from revolt.replay.video import (
     VIDEO_FORMATS,
@@ -33,15 +42,19 @@ from revolt.replay.video import (
 )
 
 __all__ = [
+    "HOLDING_SPEED",
     "POSE_NAMES",
     "VIDEO_FORMATS",
+    "EnergySplit",
     "PreparedReplay",
     "ReplayRecorder",
     "ReplayResult",
+    "SplitRecorder",
     "TrajectoryRecorder",
     "VideoRecorder",
     "camera_distance",
     "compare_measures",
+    "energy_split",
     "euler_angles",
     "flat_measures",
     "prepare",
@@ -49,4 +62,5 @@ __all__ = [
     "robot_extent",
     "same_value",
     "scale_bar",
+    "split_run",
 ]

@@ -29,6 +29,10 @@ which the servo does not recover (0); and its driver cannot put more than the su
 (``M != 0``, ``w = 0``) costs ``R I^2``. Every step, whatever happens, each servo's
 electronics draw ``I_idle`` and the controller ``I_c``: ``V (n I_idle + I_c)`` for ``n``
 servos. The step's energy is the sum over servos, then the idle power, times ``dt``.
+
+:func:`electrical_split` divides what the electrical model draws over a run into idle,
+holding (a servo whose mid-step speed is below ``HOLDING_SPEED``) and moving, from the
+torques and velocities of any run, whatever measure charged it: a diagnostic.
 """
 
 from __future__ import annotations
@@ -203,6 +207,74 @@ def _electrical_meter(servo: ServoModel) -> Meter:
         return total + servo.idle_power(len(states))
 
     return meter
+
+
+#: |mid-step joint speed| (rad/s) below which a servo counts as holding its joint still in
+#: :func:`electrical_split`: a fiftieth of the servo's no-load speed, well above the drift
+#: of a hinge the servo holds against gravity (under 0.05 rad/s on both engines).
+HOLDING_SPEED = 0.1
+
+
+@dataclass(frozen=True)
+class EnergySplit:
+    """What the servos of one run draw under the electrical model, in three parts (J).
+
+    ``idle``: the controller's and every servo's idle current, drawn whatever happens;
+    ``holding``: drawn by servos whose mid-step speed was below ``threshold`` rad/s
+    (torque at (nearly) zero speed: copper losses); ``moving``: the rest. The three add up
+    to the energy the electrical measure demands over the same steps.
+    """
+
+    idle: float
+    holding: float
+    moving: float
+    threshold: float = HOLDING_SPEED
+
+    @property
+    def total(self) -> float:
+        return self.idle + self.holding + self.moving
+
+    def shares(self) -> dict[str, float]:
+        """Each part's share of the total (NaN for a run that drew nothing)."""
+        total = self.total
+        parts = {"idle": self.idle, "holding": self.holding, "moving": self.moving}
+        return {key: value / total if total > 0.0 else math.nan for key, value in parts.items()}
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict: the parts (J), the total, the shares and the threshold."""
+        shares = {f"{key}_share": value for key, value in self.shares().items()}
+        parts = {"idle": self.idle, "holding": self.holding, "moving": self.moving}
+        return {**parts, "total": self.total, **shares, "holding_speed": self.threshold}
+
+
+def electrical_split(
+    torques: Array,
+    velocities: Array,
+    dt: float,
+    servo: ServoModel | None = None,
+    threshold: float = HOLDING_SPEED,
+) -> EnergySplit:
+    """The electrical model's energy over a run, split into idle, holding and moving.
+
+    ``torques`` and ``velocities`` have one row per physics step of ``dt`` s and one column
+    per servo: the delivered torques (N m) and the joint velocities at the end of each step
+    (rad/s), as recorders see them; the run starts at rest. Each servo's power is the
+    meter's (:func:`servo_power` at the mid-step speed), so the parts add up to what
+    ``power="electrical"`` charges for these steps (to rounding: the sums run in another
+    order). A servo that holds nothing draws nothing, so "holding" is torque at low speed.
+    """
+    steps, servos = torques.shape
+    before = np.zeros_like(velocities)
+    before[1:] = velocities[:-1]
+    speeds = (velocities + before) * 0.5
+    servo = servo or ServoModel()
+    with np.errstate(all="ignore"):  # a blown-up run is NaN throughout, as its meter is
+        drawn = _electrical_block(servo, torques, speeds)
+    still = np.abs(speeds) < threshold
+    idle = servo.idle_power(servos) * steps * dt
+    holding = float(drawn[still].sum()) * dt
+    moving = float(drawn[~still].sum()) * dt
+    return EnergySplit(idle, holding, moving, threshold)
 
 
 def update_drain(
