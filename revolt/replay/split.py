@@ -89,7 +89,7 @@ def energy_split(
         if key not in done:
             result, done[key] = split_run(prepare(record), threshold)
             if check and result.matched is False:
-                differences = ", ".join(result.differences)
-                raise RevoltError(f"replay of {robot_id} does not reproduce its stored {differences}")
+                wrong = ", ".join(result.differences)
+                raise RevoltError(f"replay of {robot_id} does not reproduce its stored {wrong}")
         splits[robot_id] = done[key]
     return splits
