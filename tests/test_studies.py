@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import pytest
+from helpers import cli
 
 from revolt.config import ExperimentConfig, load_config
+from revolt.replay import energy_split
 from revolt.store import open_store
 
 REPO = Path(__file__).resolve().parents[1]
@@ -182,7 +186,98 @@ def test_the_beyond_study_script_tests_what_the_database_holds(
         moving = robots.drop_duplicates(["speed", "remaining_charge"])
         assert summary.loc[name, "front_fast"] <= (moving["speed"] > 0).sum()
     tests = pd.read_csv(out / "tests.csv")
-    reference = tests[tests["pair"] == "battery vs baseline"]
-    assert reference["p"].notna().all() and len(reference) == 3
-    others = tests[tests["pair"] != "battery vs baseline"]
-    assert others["test"].str.startswith("not computed").all()
+    # Only the reference question has both its experiments; the others are skipped.
+    assert tests["pair"].unique().tolist() == ["battery vs baseline"]
+    assert tests["p"].notna().all() and len(tests) == 3
+    notes = [line for line in done.stdout.splitlines() if line.startswith("skipped ")]
+    assert len(notes) == 7 and any("battery-nsga3 not in the databases" in n for n in notes)
+    assert (out / "study.md").read_text().count("- skipped ") == 7
+
+
+def _tiny_beyond(folder: Path) -> Path:
+    """beyond.toml at the smallest scale that still evolves: 2 repetitions of mu = 4, one
+    generation, 2 s runs."""
+    text = (REPO / "beyond.toml").read_text()
+    for old, new in [
+        ("repetitions = 5", "repetitions = 2"),
+        ("mu = 20", "mu = 4"),
+        ("lam = 20", "lam = 4"),
+        ("generations = 50", "generations = 1"),
+        ("duration = 60.0", "duration = 2.0"),
+    ]:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    path = folder / "beyond.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="module")
+def beyond_dbs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """The electrical pair of beyond.toml in one database, `battery` in another."""
+    folder = tmp_path_factory.mktemp("beyond")
+    config = _tiny_beyond(folder)
+    dbs = (folder / "electrical.db", folder / "battery.db")
+    chosen = (("battery-electrical", "baseline-electrical"), ("battery",))
+    for db, names in zip(dbs, chosen, strict=True):
+        picked = [arg for name in names for arg in ("--experiment", name)]
+        done = cli("evolve", "--config", config, "--db", db, *picked, "--workers", "0", "--quiet")
+        assert done.exit_code == 0, done.output
+    return dbs
+
+
+def _beyond(*args: str | Path) -> subprocess.CompletedProcess[str]:
+    script = REPO / "scripts" / "beyond_study.py"
+    return subprocess.run(
+        [sys.executable, str(script), *map(str, args)], capture_output=True, text=True
+    )
+
+
+def test_the_beyond_study_reads_several_databases_and_splits_the_energy(
+    beyond_dbs: tuple[Path, Path], tmp_path: Path
+) -> None:
+    electrical, battery = beyond_dbs
+    out = tmp_path / "out"
+    done = _beyond("--db", electrical, "--db", battery, "--out", out, "--energy-split")
+    assert done.returncode == 0, done.stderr
+    assert "runs re-simulated" in done.stderr
+    summary = pd.read_csv(out / "per_repetition.csv")
+    assert sorted(set(summary["experiment"])) == [
+        "baseline-electrical",
+        "battery",
+        "battery-electrical",
+    ]
+    assert len(summary) == 6 and summary["holding_share"].between(0, 1).all()
+    # Each repetition's value is the median over its final valid robots, by replay.
+    for db in beyond_dbs:
+        final = _final_valid(db)
+        with open_store(db, create=False) as store:
+            splits = energy_split(store, final["robot_id"].astype(str).tolist())
+        for (name, repetition), robots in final.groupby(["experiment", "repetition"]):
+            shares = [splits[str(i)].shares()["holding"] for i in robots["robot_id"]]
+            row = summary[(summary["experiment"] == name) & (summary["repetition"] == repetition)]
+            assert row["holding_share"].tolist() == [pytest.approx(float(np.median(shares)))]
+    tests = pd.read_csv(out / "tests.csv")
+    # The two questions whose experiments are stored, each with the holding share.
+    assert set(tests["pair"]) == {
+        "battery-electrical vs baseline-electrical",
+        "battery-electrical vs battery",
+    }
+    holding = tests[tests["value"] == "holding_share"]
+    assert len(holding) == 2 and holding["p"].notna().all()
+    # Without the flag nothing is re-simulated and there is no holding share.
+    plain = _beyond("--db", electrical, "--db", battery, "--out", tmp_path / "plain")
+    assert plain.returncode == 0 and "re-simulated" not in plain.stderr
+    assert "holding_share" not in pd.read_csv(tmp_path / "plain" / "per_repetition.csv")
+
+
+def test_an_experiment_in_two_databases_is_an_error_naming_it(
+    beyond_dbs: tuple[Path, Path], tmp_path: Path
+) -> None:
+    electrical, battery = beyond_dbs
+    copy = tmp_path / "copy.db"
+    shutil.copyfile(battery, copy)
+    done = _beyond("--db", electrical, "--db", battery, "--db", copy, "--out", tmp_path / "out")
+    assert done.returncode == 2 and not (tmp_path / "out").exists()
+    last = done.stderr.strip().splitlines()[-1]
+    assert "experiment 'battery' is in both" in last and str(copy) in last, done.stderr
