@@ -21,7 +21,8 @@ error. A question with an experiment that no database holds is skipped with a no
 robot's electrical energy drawn by servos holding a joint still (revolt.replay.energy_split,
 ``--holding-speed``, 0.1 rad/s by default), whatever measure the experiment was charged by.
 It re-simulates each distinct final robot once: up to mu x repetitions x experiments runs
-(1,000 of 60 s for all of beyond.toml), each about as long as an evaluation on its engine.
+(1,000 of 60 s for all of beyond.toml), each about as long as an evaluation (0.3-0.4 CPU s
+a 60 s MuJoCo run on the study's machine: some 7 minutes for the whole study, serially).
 """
 
 from __future__ import annotations

@@ -210,7 +210,7 @@ def _electrical_meter(servo: ServoModel) -> Meter:
 
 
 #: |mid-step joint speed| (rad/s) below which a servo counts as holding its joint still in
-#: :func:`electrical_split`: a fiftieth of the servo's no-load speed, well above the drift
+#: :func:`electrical_split`: about a hundredth of the servo's no-load speed, above the drift
 #: of a hinge the servo holds against gravity (under 0.05 rad/s on both engines).
 HOLDING_SPEED = 0.1
 
