@@ -29,6 +29,7 @@ from revolt.analysis.morphology import DEFAULT_MORPHOSPACE, morphology_view, mor
 from revolt.analysis.stats import quartile_summary
 from revolt.analysis.style import colours as _colours
 from revolt.analysis.terrain import objective_title, objective_unit
+from revolt.analysis.threshold import objective_text
 from revolt.config import ExperimentConfig
 from revolt.errors import UsageError
 from revolt.evolution import hypervolume_2d, non_dominated_ranks
@@ -54,6 +55,9 @@ class FigureOptions:
     robot: str | None = None  # lineage: this robot instead of each experiment's best
     morphospace: tuple[str, str] = DEFAULT_MORPHOSPACE  # descriptors on x and y
     dpi: int = 150  # resolution of saved raster images (pdf and svg are vector)
+    # How the threshold reads in the task's unit (revolt.analysis.threshold.Threshold).
+    threshold_start: float | None = None
+    threshold_unit: str = "cm/s"
 
 
 @dataclass(frozen=True)
@@ -253,7 +257,8 @@ def size_speed_figure(data: AnalysisData, options: FigureOptions) -> FigureResul
             color=colours[exp],
             label=exp,
         )
-    ax.axvline(options.threshold, color="black", ls="--", lw=1, label=f"{options.threshold:g} cm/s")
+    line = objective_text(options.threshold, options.threshold_start, options.threshold_unit)
+    ax.axvline(options.threshold, color="black", ls="--", lw=1, label=line)
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel(objective_title(data))
     ax.set_ylabel("Joints")

@@ -62,7 +62,7 @@ def per_repetition_findings(keyed: pd.DataFrame, threshold: float) -> pd.DataFra
     return pd.DataFrame(rows)
 
 
-def _labelled(data: AnalysisData) -> tuple[tuple[str, str, str | None], ...]:
+def _labelled(data: AnalysisData, options: TableOptions) -> tuple[tuple[str, str, str | None], ...]:
     """:data:`FINDINGS` with the speed rows named after the experiments' task objective
     (the paper's "median speed (cm/s)" for the paper's task)."""
     name, unit = objective_title(data).rsplit(" (", 1)
@@ -71,6 +71,8 @@ def _labelled(data: AnalysisData) -> tuple[tuple[str, str, str | None], ...]:
         "speed": f"median {name} ({unit})",
         "speed_iqr": f"spread of {name}, 3rd - 1st quartile ({unit})",
     }
+    if options.threshold_start is not None:  # a target's threshold is a distance left
+        named["faster"] = "share ending with less distance left than the threshold"
     return tuple((column, named.get(column, what), m) for column, what, m in FINDINGS)
 
 
@@ -84,7 +86,7 @@ def findings_table(data: AnalysisData, options: TableOptions) -> Table:
     paired = pairing(data, pair)
     rows = []
     said: dict[str, None] = {}  # what the tests could not give (no CI from one repetition)
-    findings = _labelled(data)
+    findings = _labelled(data, options)
     for column, what, measure in findings:
         comparison = compare_repetitions(summary, column, pair, paired, options.seed, what=what)
         rows.append(_finding_row(column, summary, comparison, keyed, measure))

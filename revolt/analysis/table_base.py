@@ -13,6 +13,7 @@ import pandas as pd
 
 from revolt.analysis.repetitions import RepetitionComparison
 from revolt.analysis.stats import WelchResult
+from revolt.analysis.threshold import objective_text, passing_text
 
 DEFAULT_JOINTS = 9  # the paper's Table 2 looks at robots with nine joints
 
@@ -28,9 +29,13 @@ class TableOptions:
     # Table 2's caption says "over 8 joints", its text "9 joints": with ``min_joints`` the
     # table takes every robot with at least that many joints instead of exactly ``joints``.
     min_joints: int | None = None
-    # Where the threshold came from when it was not given in cm/s ("the 0.9 quantile ...").
+    # Where the threshold came from when it was not given as a number ("the 0.9 quantile").
     threshold_basis: str | None = None
     seed: int = 0  # the bootstrap's and the permutation tests' random stream
+    # How it reads in the task's unit (revolt.analysis.threshold.Threshold): for target
+    # experiments the start's distance to the target (cm), else the objective's unit.
+    threshold_start: float | None = None
+    threshold_unit: str = "cm/s"
 
 
 @dataclass(frozen=True)
@@ -87,6 +92,14 @@ def comparison_fields(comparison: RepetitionComparison) -> dict[str, Any]:
 
 
 def threshold_text(options: TableOptions) -> str:
-    """The threshold as a title says it: cm/s, and where it came from."""
+    """The threshold as a title says it, in the task's unit, and where it came from."""
     basis = f" ({options.threshold_basis})" if options.threshold_basis else ""
-    return f"{options.threshold:.4g} cm/s{basis}"
+    value, start, unit = options.threshold, options.threshold_start, options.threshold_unit
+    return objective_text(value, start, unit) + basis
+
+
+def passing_threshold(options: TableOptions) -> str:
+    """What a robot past the threshold does (``faster than 7 cm/s``), and the basis."""
+    basis = f" ({options.threshold_basis})" if options.threshold_basis else ""
+    value, start, unit = options.threshold, options.threshold_start, options.threshold_unit
+    return passing_text(value, start, unit) + basis

@@ -25,6 +25,7 @@ from revolt.analysis.table_base import (
     Table,
     TableOptions,
     comparison_fields,
+    passing_threshold,
     threshold_text,
 )
 from revolt.analysis.terrain import objective_title
@@ -86,7 +87,7 @@ def _group_table(
     )
     warning = clone_warning(keyed, pair)
     notes = (f"warning: {warning}",) if warning else ()
-    faster = f", faster: the share of them faster than {threshold_text(options)}"
+    faster = f", faster: the share of them {passing_threshold(options)}"
     legend = (
         "genotypes, outcomes: how many distinct genotypes and distinct outcomes (every "
         "measure equal) the robots are",
@@ -102,9 +103,10 @@ def speed_threshold_table(data: AnalysisData, options: TableOptions) -> Table:
     pair = require_pair(data, "table speed-threshold")
     final = final_generation(data, options.generation)
     fast = final[final["speed"] > options.threshold]
-    title = f"Joints of final-generation robots faster than {threshold_text(options)}"
+    title = f"Joints of final-generation robots {passing_threshold(options)}"
     table = _group_table("speed-threshold", title, data, (final, fast), "joints", options)
-    return _with_notes(table, empty_threshold_notes(final, fast, pair, options.threshold))
+    scale = (options.threshold_start, options.threshold_unit)
+    return _with_notes(table, empty_threshold_notes(final, fast, pair, options.threshold, scale))
 
 
 def joints_table(data: AnalysisData, options: TableOptions) -> Table:

@@ -6,6 +6,12 @@ robots of a shorter or smaller run rarely come near 7 cm/s, so a fixed line can 
 Table 1 empty. ``--threshold`` takes ``7`` (cm/s), ``q0.9`` (the 0.9 quantile of the
 final-generation speeds of every experiment compared, valid robots only), ``paper`` (7 cm/s
 times this database's battery median over the paper's) or ``paper:F`` (F times that).
+
+The threshold is in the task's unit: for ``target`` experiments (whose first objective is
+the distance gained toward the target) a number is the distance left, in cm, and a robot
+passes when it ends closer than that; the tables say so. Comparisons still run on the
+first objective: ``value`` is the threshold there (the start's distance to the target
+less the distance left), ``start`` the distance it is counted from.
 """
 
 from __future__ import annotations
@@ -15,7 +21,8 @@ from dataclasses import dataclass
 
 from revolt.analysis.data import AnalysisData, battery_experiment, final_generation
 from revolt.errors import UsageError
-from revolt.measures import valid_mask
+from revolt.measures import task_measure, valid_mask
+from revolt.sim.tasks import TaskSettings
 
 PAPER_THRESHOLD = 7.0  # cm/s, the paper's "acceptable speed"
 PAPER_BATTERY_MEDIAN = 3.95  # cm/s, the paper's battery-experiment median speed
@@ -23,10 +30,33 @@ PAPER_BATTERY_MEDIAN = 3.95  # cm/s, the paper's battery-experiment median speed
 
 @dataclass(frozen=True)
 class Threshold:
-    """A resolved threshold: ``value`` in cm/s and, unless given in cm/s, its ``basis``."""
+    """A resolved threshold: ``value`` on the first objective and, unless given as a
+    number, its ``basis``. ``start`` (cm): for ``target`` experiments, the distance the
+    distance left is counted from (the threshold reads ``start - value`` cm left);
+    ``unit``: the first objective's otherwise."""
 
     value: float
     basis: str | None = None
+    start: float | None = None
+    unit: str = "cm/s"
+
+
+def objective_text(
+    value: float, start: float | None = None, unit: str = "cm/s", digits: int = 4
+) -> str:
+    """A value of the first objective as its task states it: ``7 cm/s``, or for the
+    ``target`` task (``start`` given) ``20 cm left to the target``."""
+    if start is None:
+        return f"{value:.{digits}g} {unit}"
+    return f"{start - value:.{digits}g} cm left to the target"
+
+
+def passing_text(value: float, start: float | None = None, unit: str = "cm/s") -> str:
+    """What a robot past the threshold does: ``faster than 7 cm/s``, ``ending with less
+    than 20 cm left to the target``."""
+    if start is not None:
+        return f"ending with less than {objective_text(value, start)}"
+    return f"{'faster than' if unit == 'cm/s' else 'above'} {objective_text(value, unit=unit)}"
 
 
 def parse_threshold(text: str) -> tuple[str, float]:
@@ -59,15 +89,29 @@ def resolve_threshold(
 ) -> Threshold:
     """The threshold ``text`` means on ``data`` (its final, or the given, generation)."""
     kind, number = parse_threshold(text)
+    start, unit = _scale(data)
     if kind == "cm/s":
-        return Threshold(number)
+        if start is None:
+            return Threshold(number, unit=unit)
+        if number < 0.0:
+            raise UsageError(f"--threshold {text}: a distance left to the target is 0 cm or more")
+        return Threshold(start - number, start=start)
     final = final_generation(data, generation)
     final = final[valid_mask(final)]
     if final.empty:
         raise UsageError(f"--threshold {text}: no valid final-generation robot to scale it by")
     if kind == "quantile":
         value = float(final["speed"].astype(float).quantile(number))
-        return Threshold(value, f"the {number:g} quantile of the pooled final-generation speeds")
+        what = "speeds" if unit == "cm/s" else "first objectives"
+        if start is not None:
+            what = "distances gained toward the target"
+        basis = f"the {number:g} quantile of the pooled final-generation {what}"
+        return Threshold(value, basis, start, unit)
+    if start is not None or unit != "cm/s":
+        raise UsageError(
+            f"--threshold {text} scales the paper's speed, and these experiments' first "
+            f"objective is not a speed ({unit if start is None else 'cm left to the target'})"
+        )
     name = battery_experiment(data, battery)
     if name is None:
         raise UsageError(
@@ -84,3 +128,20 @@ def resolve_threshold(
         f"{times}the paper's {PAPER_THRESHOLD:g} cm/s scaled by {name}'s final median speed, "
         f"{median:.3g} cm/s, against the paper's {PAPER_BATTERY_MEDIAN:g}",
     )
+
+
+def _scale(data: AnalysisData) -> tuple[float | None, str]:
+    """How a threshold on these experiments reads: the target's start distance (cm) when
+    every experiment is a ``target`` one at the same distance, else the first objective's
+    unit (``cm/s``; ``cm gained`` for targets at different distances; ``task units`` for
+    tasks measured in different units)."""
+    configs = [data.configs.get(name) for name in data.experiments]
+    tasks = [TaskSettings() if config is None else config.task for config in configs]
+    kinds = {task.kind for task in tasks}
+    if kinds != {"target"}:
+        units = {task_measure(kind).objective_unit for kind in kinds} or {"cm/s"}
+        return None, units.pop() if len(units) == 1 else "task units"
+    starts = {100.0 * math.hypot(*task.target) for task in tasks}
+    if len(starts) > 1:
+        return None, "cm gained toward the target"
+    return starts.pop(), "cm"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -78,7 +79,8 @@ _TABLE_KINDS = {"csv": "csv", "json": "json", "md": "md", "rich": "txt"}
     default="7",
     show_default=True,
     help="Speed line: cm/s (7), a quantile of the pooled final speeds (q0.9), or the "
-    "paper's 7 cm/s scaled by the battery median against the paper's 3.95 (paper, paper:1.5).",
+    "paper's 7 cm/s scaled by the battery median against the paper's 3.95 (paper, paper:1.5). "
+    "In the task's unit: for target experiments the distance left, cm (20).",
 )
 @click.option(
     "--seed",
@@ -182,12 +184,15 @@ def analyze(
     with flags_for({"experiment": "--experiment"}), open_db(db, db_timeout) as store:
         data = load_analysis(store, tuple(experiments))
         speed_line = resolve_threshold(threshold, data, generation, battery)
+        start, unit = speed_line.start, speed_line.unit
         figure_options = FigureOptions(
             speed_line.value, generation, battery, max_bodies, copies, robot, axes, dpi
         )
+        figure_options = replace(figure_options, threshold_start=start, threshold_unit=unit)
         table_options = TableOptions(
             speed_line.value, joints, generation, robot, min_joints, speed_line.basis, stats_seed
         )
+        table_options = replace(table_options, threshold_start=start, threshold_unit=unit)
         written: Written | None
         if figure is not None:
             written = _figure(data, figure, out, fmt, figure_options, outputs)

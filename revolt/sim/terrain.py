@@ -54,6 +54,20 @@ def heights(task: TaskSettings) -> Grid:
     return _grid(float(task.amplitude), task.vertices, int(task.terrain_seed))
 
 
+# The engines take the grid as flat sequences; building them costs more than the grid's
+# look-up (0.4 ms PyBullet's, 0.7 ms MuJoCo's, at 161 x 161), so each process builds them
+# once per task. Tuples: one cached copy is shared by every evaluation.
+@functools.lru_cache(maxsize=8)
+def _bullet_data(task: TaskSettings) -> tuple[float, ...]:
+    return tuple(heights(task).ravel().tolist())  # index ix + iy * n
+
+
+@functools.lru_cache(maxsize=8)
+def _mujoco_data(task: TaskSettings) -> tuple[float, ...]:
+    grid = heights(task)
+    return tuple((np.rot90(grid) / float(grid.max())).ravel().tolist())
+
+
 def _half_side(task: TaskSettings) -> float:
     return (task.vertices - 1) / 2 * task.cell
 
@@ -103,7 +117,7 @@ def add_to_bullet(client: int, task: TaskSettings, friction: float) -> int | Non
     shape = pb.createCollisionShape(
         pb.GEOM_HEIGHTFIELD,
         meshScale=[task.cell, task.cell, 1.0],
-        heightfieldData=grid.ravel().tolist(),  # index ix + iy * n
+        heightfieldData=_bullet_data(task),
         numHeightfieldRows=n,
         numHeightfieldColumns=n,
         physicsClientId=client,
@@ -135,7 +149,7 @@ def add_to_mujoco(spec: Any, task: TaskSettings, geom: dict[str, Any]) -> None:
         size=[half, half, top, task.cell],
         nrow=task.vertices,
         ncol=task.vertices,
-        userdata=(np.rot90(grid) / top).ravel().tolist(),
+        userdata=_mujoco_data(task),
     )
     quarter = math.pi / 4.0  # a quarter turn about z: cos and sin of its half angle
     spec.worldbody.add_geom(
