@@ -32,7 +32,15 @@ from revolt.sim.tasks import (
     distance_gained_cm,
     distance_left_cm,
 )
-from revolt.sim.terrain import _grid, add_to_bullet, clearance, heights, surface_height
+from revolt.sim.terrain import (
+    _bullet_data,
+    _grid,
+    _mujoco_data,
+    add_to_bullet,
+    clearance,
+    heights,
+    surface_height,
+)
 from revolt.store import open_store
 
 ROUGH = TaskSettings(terrain="rough", amplitude=0.03, cell=0.1, terrain_size=4.0, terrain_seed=7)
@@ -150,6 +158,11 @@ def test_the_heightfield_is_a_pure_function_of_its_seed() -> None:
     assert first.max() <= ROUGH.amplitude and first.min() == 0.0
     assert not first[0].any() and not first[:, -1].any()  # level with the plane at its border
     assert heights(TaskSettings()).shape == (1, 1) and clearance(TaskSettings(), "") == 0.0
+    # The engines' forms of the grid are built once per task (an equal task finds them).
+    again_task = dataclasses.replace(ROUGH)
+    assert _bullet_data(again_task) is _bullet_data(ROUGH) == tuple(first.ravel())
+    turned = tuple((np.rot90(first) / first.max()).ravel())
+    assert _mujoco_data(again_task) is _mujoco_data(ROUGH) == turned
 
 
 def _bullet_heights(points: np.ndarray, task: TaskSettings) -> list[float]:
@@ -355,3 +368,52 @@ def test_mujoco_rolls_out_a_rough_directed_run_as_mj_step_does(quick: Experiment
     rolled, stepped = simulate_mujoco(job), simulate_mujoco(job, stepped=True)
     assert rolled.valid and rolled == stepped
     assert simulate(job) == rolled  # the engine's batch path, as evolution runs it
+
+
+# --- a target's threshold is a distance left ------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def target_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny profile's two experiments asked to reach a point 50 cm ahead."""
+    folder = tmp_path_factory.mktemp("target")
+    config = _config_with(folder, '[profiles.tiny.task]\nkind = "target"\ntarget = [0.5, 0.0]')
+    db = folder / "target.db"
+    args = ["evolve", "--config", config, "--profile", "tiny", "--db", db, "--quiet"]
+    result = cli(*args, "--workers", "0")
+    assert result.exit_code == 0, result.output
+    return db
+
+
+def _threshold_table(db: Path, threshold: str) -> dict[str, object]:
+    args = ("analyze", "--db", db, "--table", "speed-threshold", "--json")
+    result = cli(*args, "--threshold", threshold)
+    assert result.exit_code == 0, result.output
+    document: dict[str, object] = json.loads(result.output)
+    return document
+
+
+def test_a_target_threshold_is_the_distance_left_in_cm(target_db: Path) -> None:
+    with open_store(target_db, create=False) as store:
+        population = store.population_frame()
+    final = population[population["generation"] == population["generation"].max()]
+    final = final[final["valid"].astype(bool)]
+    left = 50.0 - final["speed"].astype(float)  # the objective is the distance gained
+    line = float(left.median())
+    document = _threshold_table(target_db, f"{line!r}")
+    assert f"ending with less than {line:.4g} cm left to the target" in str(document["title"])
+    rows = document["rows"]
+    assert isinstance(rows, list)
+    counted = {row["experiment"]: row["robots"] for row in rows}
+    for name, robots in final.groupby("experiment"):
+        assert counted[name] == int((50.0 - robots["speed"] < line).sum()), name
+    # Read as a speed the same number would count nothing: no robot gains that many cm/s.
+    assert sum(counted.values()) > 0 and (final["speed"] < line).all()
+    quantile = _threshold_table(target_db, "q0.5")
+    assert "distances gained toward the target" in str(quantile["title"])
+
+
+def test_a_target_threshold_that_is_not_a_distance_is_one_line(target_db: Path) -> None:
+    args = ("analyze", "--db", target_db, "--table", "speed-threshold", "--threshold")
+    assert_one_line(cli(*args, "paper"), 2, "not a speed", "cm left to the target")
+    assert_one_line(cli(*args, "-1"), 2, "0 cm or more")
