@@ -32,9 +32,11 @@ __all__ = [
     "End",
     "Targets",
     "Tilts",
+    "VelocityServo",
     "Watch",
     "euler_angles",
     "outcome",
+    "roll_pitch",
     "servo_velocities",
 ]
 
@@ -87,6 +89,30 @@ def servo_velocities(wanted: Array, angles: Array, settings: SimSettings) -> Arr
     return velocity
 
 
+class VelocityServo:
+    """:func:`servo_velocities` for a loop that asks every control period: the same
+    numbers, written into one array of its own (returned, and overwritten by the next
+    call), with the settings' constants converted once.
+
+    For a robot's few joints numpy's cost is per call, and more of it goes to making
+    arrays and converting Python floats than to the arithmetic.
+    """
+
+    def __init__(self, settings: SimSettings, joints: int) -> None:
+        self.gain = np.float64(settings.servo_gain)
+        self.top = np.float64(settings.servo_speed)
+        self.low = -self.top
+        self.velocity = np.empty(joints)
+
+    def __call__(self, wanted: Array, angles: Array) -> Array:
+        velocity = self.velocity
+        np.subtract(wanted, angles, out=velocity)
+        np.multiply(self.gain, velocity, out=velocity)
+        np.maximum(velocity, self.low, out=velocity)
+        np.minimum(velocity, self.top, out=velocity)
+        return velocity
+
+
 class Watch:
     """The check before each command, and the last pose that passed one.
 
@@ -120,10 +146,17 @@ def euler_angles(quaternion: Sequence[float]) -> tuple[float, float, float]:
     """Roll, pitch and yaw (rad, about x, y and z, z-y-x convention) of a unit quaternion
     ``(x, y, z, w)``."""
     x, y, z, w = (float(v) for v in quaternion)
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    roll, pitch = roll_pitch(x, y, z, w)
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return roll, pitch, yaw
+
+
+def roll_pitch(x: float, y: float, z: float, w: float) -> tuple[float, float]:
+    """:func:`euler_angles`' roll and pitch of the unit quaternion ``(x, y, z, w)``, the
+    two a balance sample needs."""
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    return roll, pitch
 
 
 @dataclass

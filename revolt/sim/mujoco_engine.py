@@ -35,15 +35,16 @@ from mujoco import rollout
 
 from revolt.measures import Measures, Pose
 from revolt.sim.battery import block_meter, update_drain
-from revolt.sim.episode import End, Targets, Tilts, Watch, euler_angles, outcome, servo_velocities
+from revolt.sim.episode import End, Targets, Tilts, VelocityServo, Watch, outcome, roll_pitch
 from revolt.sim.job import Job, refused
-from revolt.sim.mujoco_model import MujocoRobot, SharedCommand, compile_robot
-from revolt.sim.mujoco_scene import MujocoScene, core_pose
+from revolt.sim.mujoco_model import MujocoRobot, SharedCommand, as_slice, compile_robot
+from revolt.sim.mujoco_scene import MujocoScene, core_pose, pose_of
 from revolt.sim.recording import ControlState, Recorder
 
 __all__ = ["MUJOCO", "PERIODS_PER_BLOCK", "MujocoEngine", "simulate_mujoco"]
 
 Array = npt.NDArray[np.float64]
+Index = npt.NDArray[np.intp]
 
 #: Control periods simulated before the meter and checks run over them: enough that numpy's
 #: per-call cost vanishes, few enough that little is simulated past the end of a run.
@@ -118,6 +119,43 @@ class _Block:
     reason: str | None = None
 
 
+@dataclass(frozen=True)
+class _Places:
+    """Where MuJoCo's full physics state vector holds what an episode reads and writes:
+    slices where the places follow one another (:func:`as_slice`), else index arrays."""
+
+    qpos: slice
+    qvel: slice
+    free: slice  # the core's free joint in qpos: position, then quaternion w first
+    quaternion: slice
+    angles: slice | Index  # each hinge's angle, in joint order
+    velocities: slice | Index  # each hinge's velocity
+    references: slice | Index  # the reference hinges' velocities
+    reference: int  # the shared reference's velocity (-1 without one)
+
+
+def _places(robot: MujocoRobot) -> _Places:
+    model = robot.model
+    qpos_at = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME.value)
+    qvel_at = qpos_at + model.nq
+    references = qvel_at + robot.references
+    return _Places(
+        qpos=slice(qpos_at, qvel_at),
+        qvel=slice(qvel_at, qvel_at + model.nv),
+        free=slice(qpos_at, qpos_at + 7),
+        quaternion=slice(qpos_at + 3, qpos_at + 7),
+        angles=as_slice(qpos_at + robot.angles),
+        velocities=as_slice(qvel_at + robot.dofs),
+        references=as_slice(references),
+        reference=int(references[0]) if robot.shared else -1,
+    )
+
+
+#: One period of a block: its first row, its steps, and the views of the buffers its
+#: rollout fills (states, sensor readings, controls).
+_Period = tuple[int, int, Array, Array, Array]
+
+
 class _Episode:
     """One run's state: the data, the buffers of a block, the battery and the samples."""
 
@@ -134,16 +172,29 @@ class _Episode:
         self.data.qpos[:] = robot.start
         mujoco.mj_getState(model, self.data, self.state, _STATE)
         self.warmstart = np.zeros(model.nv)
-        self.qpos_at = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME.value)
-        self.qvel_at = self.qpos_at + model.nq
-        # Where a state vector holds qpos, qvel, the hinge angles and the references.
-        self.qpos = slice(self.qpos_at, self.qvel_at)
-        self.qvel = slice(self.qvel_at, self.qvel_at + model.nv)
-        self.angles = self.qpos_at + robot.angles
-        self.references = self.qvel_at + robot.references
+        self.at = _places(robot)
         # The settings compute these on every access; the loop asks for them every period.
-        self.steps, self.every = s.steps, s.control_every
-        rows = PERIODS_PER_BLOCK * self.every
+        self.steps, self.every, self.sample_every = s.steps, s.control_every, s.sample_every
+        self.position, self.original = robot.servo == "position", s.power == "original"
+        self._buffers(robot)
+        self.v_prev = np.zeros(robot.joints)  # joint velocities after the last step
+        self.work = 0.0  # J / dt, as PyBullet's loop counts it
+        self.power = 0.0  # the last step's work / dt, for the recorder
+        self.servo = s.servo_model  # the electrical measure's constants
+        self.velocity_servo = VelocityServo(s, robot.joints)
+        self.commanded = True  # whether the last command was finite
+        self.start = core_pose(robot.centre, robot.start)
+        self.watch = Watch(s, self.start)
+        self.tilts = Tilts()
+        # With a shared reference, the velocity servos' command is the robot's own state,
+        # written into its model before each period is stepped (:meth:`_command`).
+        self.servo_command = SharedCommand(robot)
+        self.scene = MujocoScene(robot, job.urdf, s, job.task) if recorder is not None else None
+
+    def _buffers(self, robot: MujocoRobot) -> None:
+        """A block's buffers, and the rollout's arguments: made once, as it is called
+        every control period."""
+        model, rows = robot.model, PERIODS_PER_BLOCK * self.every
         self.states = np.empty((rows, len(self.state)))
         self.sensors = np.empty((rows, model.nsensordata))
         self.controls = np.zeros((rows, model.nu))
@@ -151,22 +202,12 @@ class _Episode:
         # power="original": each period's commands; the hinges' torques after the last step
         self.update_commands = np.zeros((PERIODS_PER_BLOCK, robot.joints))
         self.reaction = np.zeros((robot.joints, 3))
-        # The rollout's arguments, made once: it is called every control period.
+        self.parts = np.empty((rows, robot.joints, 3))  # a shared reference's torque terms
         self.models, self.datas = [model], [self.data]
         self.state_in, self.warmstart_in = self.state[None], self.warmstart[None]
-        self.views: dict[tuple[int, int], tuple[Array, Array, Array]] = {}
-        self.v_prev = np.zeros(robot.joints)  # joint velocities after the last step
-        self.work = 0.0  # J / dt, as PyBullet's loop counts it
-        self.power = 0.0  # the last step's work / dt, for the recorder
-        self.servo = s.servo_model  # the electrical measure's constants
-        self.commanded = True  # whether the last command was finite
-        self.start = core_pose(robot.centre, robot.start)
-        self.watch = Watch(s, self.start)
-        self.tilts = Tilts()
-        # With a shared reference, the velocity servos' command is the robot's own state,
-        # loaded into its model before each period is stepped (:meth:`_advance`).
-        self.servo_command = SharedCommand(robot)
-        self.scene = MujocoScene(robot, job.urdf, s, job.task) if recorder is not None else None
+        self.data_warmstart = self.data.qacc_warmstart  # the data makes a new view per access
+        self.roll = _rollout().rollout
+        self.plans: dict[int, list[_Period]] = {}
 
     def close(self) -> None:
         if self.scene is not None:
@@ -190,9 +231,9 @@ class _Episode:
         """The final check, then the measures (``end.work`` is in J / dt here)."""
         s = self.settings
         reason = end.reason
-        final = self.state[self.qpos]
+        final = self.state[self.at.qpos]
         if reason is None:
-            reason, pose = self._check(self.state, self.commanded)
+            reason, pose = self._check(self.state.tolist(), self.commanded)
             if reason is None:
                 self.watch.last_pose = pose
         if self.scene is not None:
@@ -202,14 +243,15 @@ class _Episode:
             s, self.start, self.watch, self.tilts, done, lambda: self._sample(final), self.task
         )
 
-    def _check(self, state: Array, commanded: bool) -> tuple[str | None, Pose]:
-        """An exploit reason for a state (or None), and the core's pose in it.
+    def _check(self, state: list[float], commanded: bool) -> tuple[str | None, Pose]:
+        """An exploit reason for a state (as plain floats: one conversion, then cheap
+        reads), or None, and the core's pose in it.
 
         Non-finite velocities anywhere (their sum is then NaN or infinite), or a command
         that was not finite, show the physics broke.
         """
-        qvel = state[self.qvel].tolist()
-        pose = core_pose(self.robot.centre, state[self.qpos])
+        qvel = state[self.at.qvel]
+        pose = pose_of(self.robot.centre, state[self.at.free])
         return self.watch.judge(pose, qvel[:3], sum(qvel), commanded), pose
 
     # -- simulating a block ----------------------------------------------------------------
@@ -221,59 +263,60 @@ class _Episode:
         once it is known on which step the run ends.
         """
         block = _Block(first)
-        steps, every = self.steps, self.every
-        while len(block.poses) < PERIODS_PER_BLOCK and first + block.rows < steps:
-            reason, pose = self._check(self.state, self.commanded)
+        state, recorder = self.state, self.recorder
+        for row, n, states, sensors, controls in self._plan(first):
+            reason, pose = self._check(state.tolist(), self.commanded)
             if reason is not None:
                 block.reason = reason
                 break
-            if self.recorder is not None:  # only a recorder looks at them again
-                block.before.append(self.state.copy())
+            if recorder is not None:  # only a recorder looks at them again
+                block.before.append(state.copy())
             block.poses.append(pose)
-            n = min(every, steps - first - block.rows)
-            self._command(first + block.rows, block.rows, n)
+            self._command(first + row, row, n)
             block.commands.append(self.commanded)
-            self._advance(block.rows, n)
-            block.rows += n
+            self._advance(n, states, sensors, controls)
+            block.rows = row + n
         return block
+
+    def _plan(self, first: int) -> list[_Period]:
+        """The periods of the block from step ``first`` (the same for every block but a
+        run's last, so each is made once)."""
+        left = min(self.steps - first, PERIODS_PER_BLOCK * self.every)
+        plan = self.plans.get(left)
+        if plan is None:
+            plan = []
+            for row in range(0, left, self.every):
+                end = min(row + self.every, left)
+                views = (self.states[None, row:end], self.sensors[None, row:end])
+                plan.append((row, end - row, *views, self.controls[None, row:end]))
+            self.plans[left] = plan
+        return plan
 
     def _command(self, step: int, row: int, n: int) -> None:
         """Set the servos' command for the period of ``n`` steps starting at ``step``."""
-        robot = self.robot
         wanted, self.commanded = self.targets.at(step)
-        if robot.servo == "position":
+        if self.position:
             self.controls[row : row + n] = wanted
             return
-        command = servo_velocities(wanted, self.state[self.angles], self.settings)
-        self.update_commands[row // self.every] = command
-        if robot.shared:  # the one reference turns at 1 rad/s, each tendon scaled by its command
+        command = self.velocity_servo(wanted, self.state[self.at.angles])
+        if self.original:
+            self.update_commands[row // self.every] = command
+        if self.robot.shared:  # one reference turns at 1 rad/s, each tendon scaled by its command
             self.servo_command.set(command)
-            self.state[self.references] = 1.0
+            self.state[self.at.reference] = 1.0
             return
-        self.state[self.references] = command
+        self.state[self.at.references] = command
         self.reference_before[row] = command
 
-    def _advance(self, row: int, n: int) -> None:
-        """Step ``n`` times from ``self.state``, keeping each state from ``row`` on."""
-        views = self.views.get((row, n))
-        if views is None:
-            end = row + n
-            views = (
-                self.states[None, row:end],
-                self.sensors[None, row:end],
-                self.controls[None, row:end],
-            )
-            self.views[row, n] = views
-        states, sensors, controls = views
-        if self.robot.shared:
-            self.servo_command.load(self.robot.model)
+    def _advance(self, n: int, states: Array, sensors: Array, controls: Array) -> None:
+        """Step ``n`` times from ``self.state`` into the period's views of the buffers."""
         if self.stepped or not self._rolled_out(states, sensors, controls, n):
             _step_by_hand(
                 self.robot.model, self.data, self.state, self.warmstart,
                 controls[0], states[0], sensors[0],
             )  # fmt: skip
         self.state[:] = states[0, -1]
-        self.warmstart[:] = self.data.qacc_warmstart
+        self.warmstart[:] = self.data_warmstart
 
     def _rolled_out(self, states: Array, sensors: Array, controls: Array, n: int) -> bool:
         """One rollout of ``n`` steps into ``states[0]``; False if it stopped at one of
@@ -282,7 +325,7 @@ class _Episode:
         A stopped rollout repeats the state it stopped in to the end, so time no longer
         advances there (a warning raised on the very last step stops nothing).
         """
-        _rollout().rollout(
+        self.roll(
             self.models, self.datas, self.state_in, controls, nstep=n,
             initial_warmstart=self.warmstart_in, state=states, sensordata=sensors,
             skip_checks=True,
@@ -327,30 +370,41 @@ class _Episode:
         """Each step's delivered torques and end-of-step joint velocities, per joint."""
         robot, dt = self.robot, self.settings.timestep
         states = self.states[:rows]
-        velocities = states[:, self.qvel_at + robot.dofs]
+        velocities = states[:, self.at.velocities]
         with np.errstate(all="ignore"):
             if robot.servo == "position":
                 torques = self.sensors[:rows, : robot.joints] - robot.damping * velocities
             elif robot.shared:
-                # Per servo: its hinge's torque sensor (3 values) and limit force (1). The
-                # sensor's axial part is the servo's torque plus the limit's, which pushes
-                # down from the upper bound and up from the lower (the ranges straddle 0).
-                readings = self.sensors[:rows].reshape(rows, robot.joints, 4)
-                axial = readings[:, :, 0] * robot.axes[:, 0]
-                axial += readings[:, :, 1] * robot.axes[:, 1]
-                axial += readings[:, :, 2] * robot.axes[:, 2]
-                torques = axial + np.sign(states[:, self.angles]) * readings[:, :, 3]
+                torques = self._shared_torques(states, self.sensors[:rows])
             else:
                 # The tendon's friction is the only force on a reference hinge; a period's
                 # first step starts from the commanded velocity, the others where the last
                 # step ended.
-                after = states[:, self.references]
+                after = states[:, self.at.references]
                 before = np.empty_like(after)
                 before[1:] = after[:-1]
                 every = self.settings.control_every
                 before[::every] = self.reference_before[:rows:every]
                 torques = -robot.reference_inertia * (after - before) / dt
         return torques, velocities
+
+    def _shared_torques(self, states: Array, sensors: Array) -> Array:
+        """Each step's torques of the servos with a shared reference (errors ignored).
+
+        Per servo: its hinge's torque sensor (3 values) and limit force (1). The sensor's
+        axial part is the servo's torque plus the limit's, which pushes down from the upper
+        bound and up from the lower (the ranges straddle 0). The axial part is
+        ``x a_x + y a_y + z a_z``, added in that order.
+        """
+        rows = len(states)
+        readings = sensors.reshape(rows, self.robot.joints, 4)
+        parts = np.multiply(readings[:, :, :3], self.robot.axes, out=self.parts[:rows])
+        torques = parts[:, :, 0] + parts[:, :, 1]
+        torques += parts[:, :, 2]
+        limits = np.sign(states[:, self.at.angles])
+        limits *= readings[:, :, 3]
+        torques += limits
+        return torques
 
     def _meter(self, torques: Array, velocities: Array) -> tuple[Array, Array]:
         """Each step's work / dt and the running total after it."""
@@ -373,15 +427,16 @@ class _Episode:
     def _take_samples(self, block: _Block, rows: int, depleted: bool) -> None:
         """The core's roll and pitch after every ``sample_every``-th step; the step that
         ran the battery dry takes none (PyBullet's loop stops before sampling it)."""
-        every = self.settings.sample_every
+        every = self.sample_every
         last = rows - 1 if depleted else rows
-        for row in range(every - 1 - block.first % every, last, every):
-            self._sample(self.states[row, self.qpos])
+        quaternion = self.at.quaternion  # w first
+        quaternions = self.states[every - 1 - block.first % every : last : every, quaternion]
+        for w, x, y, z in quaternions.tolist():
+            self.tilts.add(*roll_pitch(x, y, z, w))
 
     def _sample(self, qpos: Array) -> None:
-        w, x, y, z = qpos[3:7]  # MuJoCo's quaternions put w first
-        roll, pitch, _ = euler_angles((x, y, z, w))
-        self.tilts.add(roll, pitch)
+        w, x, y, z = qpos[3:7].tolist()  # MuJoCo's quaternions put w first
+        self.tilts.add(*roll_pitch(x, y, z, w))
 
     def _record(
         self, block: _Block, rows: int, torques: Array, velocities: Array, drawn: Array, work: Array
@@ -392,7 +447,7 @@ class _Episode:
         dt = s.timestep
         for row in range(rows):
             if row % s.control_every == 0:
-                qpos = block.before[row // s.control_every][self.qpos]
+                qpos = block.before[row // s.control_every][self.at.qpos]
                 scene.show(qpos)
                 used = (self.work if row == 0 else float(work[row - 1])) * dt
                 t = (block.first + row) * dt
@@ -405,7 +460,7 @@ class _Episode:
                 )
                 recorder.on_control(state, scene)
             if self.robot.joints or s.power == "electrical":  # as PyBullet's loop meters
-                scene.show(self.states[row, self.qpos])
+                scene.show(self.states[row, self.at.qpos])
                 self.power = float(drawn[row])
                 recorder.on_step(
                     (block.first + row + 1) * dt,

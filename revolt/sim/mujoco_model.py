@@ -62,6 +62,7 @@ __all__ = [
     "MujocoRobot",
     "Servo",
     "SharedCommand",
+    "as_slice",
     "compile_robot",
     "servos",
 ]
@@ -161,31 +162,43 @@ class MujocoRobot:
 
 
 class SharedCommand:
-    """The velocity servos' command of one robot with a shared reference: its own state.
+    """The velocity servos' command of one robot with a shared reference: its own model.
 
     Servo k's tendon is ``hinge - c_k x reference`` with ``c_k`` its command, and a fixed
     tendon's coefficients are the model's (``wrap_prm``): its Jacobian is constant, and no
     part of MuJoCo's data (controls, activations, velocities) enters it. Carrying the
     command in the data would need a reference per servo, a degree of freedom each, which
-    is the other servo model (``per-joint``), not the same bits. So the command is held
-    here, one row per robot, and loaded into the robot's own model just before a period
-    is stepped (:meth:`load`); an engine that steps many robots at once holds one of these
-    per robot and loads each row into that robot's model (MuJoCo's rollouts take a model
-    per robot).
+    is the other servo model (``per-joint``), not the same bits. So the command is written
+    into the robot's own model before each period is stepped (:meth:`set`); an engine that
+    steps many robots at once holds one of these per robot (MuJoCo's rollouts take a
+    model per robot).
     """
 
     def __init__(self, robot: MujocoRobot) -> None:
-        self.row = np.zeros(robot.joints)  # each servo's commanded velocity (rad/s)
-        self._coefficients = robot.coefficients
+        # The tendons wrap two joints each, so their reference coefficients are evenly
+        # spaced: a view of them, made once, takes the command in place.
+        weights, at = robot.model.wrap_prm, as_slice(robot.coefficients)
+        self._weights, self._at = weights, at
+        self._view = weights[at] if isinstance(at, slice) else None
 
     def set(self, command: Array) -> None:
-        """Hold the command of the period about to start."""
-        self.row[:] = command
+        """Write the command of the period about to start (rad/s, one per servo) as its
+        tendons' weights on the reference (minus the command: ``hinge - c_k x reference``)."""
+        if self._view is not None:
+            np.negative(command, out=self._view)
+        else:
+            self._weights[self._at] = -command
 
-    def load(self, model: mujoco.MjModel) -> None:
-        """Write the command into ``model``, the robot's own, as its tendons' weights on
-        the reference (minus the command: the tendon is ``hinge - c_k x reference``)."""
-        model.wrap_prm[self._coefficients] = -self.row
+
+def as_slice(index: Index) -> slice | Index:
+    """``index`` as a slice when its entries are evenly spaced and increasing (a slice
+    reads a view and writes in place, where an index array makes a copy), else itself."""
+    if len(index) == 0:
+        return index
+    step = int(index[1] - index[0]) if len(index) > 1 else 1
+    if step > 0 and np.array_equal(np.diff(index), np.full(len(index) - 1, step)):
+        return slice(int(index[0]), int(index[-1]) + 1, step)
+    return index
 
 
 def servos(urdf: str) -> list[Servo]:

@@ -9,6 +9,7 @@ different), rendered offscreen by ``mujoco.Renderer`` (headless through EGL unle
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import mujoco
@@ -22,7 +23,7 @@ from revolt.sim.recording import Camera, Frame
 from revolt.sim.settings import SimSettings
 from revolt.sim.tasks import TaskSettings
 
-__all__ = ["MujocoScene", "core_pose"]
+__all__ = ["MujocoScene", "core_pose", "pose_of"]
 
 Array = npt.NDArray[np.float64]
 
@@ -38,7 +39,12 @@ def core_pose(centre: tuple[float, float, float], qpos: Array) -> Pose:
     ``centre`` is that centre of mass in the core's frame. Plain floats: this runs at every
     control step, where numpy's per-call cost would be most of the work.
     """
-    x, y, z, w, a, b, c = qpos[:7].tolist()
+    return pose_of(centre, qpos[:7].tolist())
+
+
+def pose_of(centre: tuple[float, float, float], free: Sequence[float]) -> Pose:
+    """:func:`core_pose` from the free joint's 7 numbers of ``qpos`` as plain floats."""
+    x, y, z, w, a, b, c = free
     i, j, k = centre
     # v + 2w (u x v) + 2 u x (u x v), for the unit quaternion (w, u) and v the centre
     tx, ty, tz = 2.0 * (b * k - c * j), 2.0 * (c * i - a * k), 2.0 * (a * j - b * i)
