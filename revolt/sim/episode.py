@@ -32,12 +32,12 @@ __all__ = [
     "End",
     "Targets",
     "Tilts",
-    "VelocityServo",
     "Watch",
     "euler_angles",
     "outcome",
     "roll_pitch",
     "servo_velocities",
+    "servo_velocity_list",
 ]
 
 Array = npt.NDArray[np.float64]
@@ -60,6 +60,7 @@ class Targets:
         self.dt, self.every = settings.timestep, settings.control_every
         self.table: Array | None = None
         self.finite: npt.NDArray[np.bool_] | None = None
+        self._listed: tuple[list[list[float]], list[bool]] | None = None
         if isinstance(brain, Brain):
             # The same times as a step-by-step loop: the integer step times the time step.
             times = np.arange(0, settings.steps, self.every) * self.dt
@@ -76,6 +77,17 @@ class Targets:
         self._check(wanted.size if wanted.ndim == 1 else -1)
         return wanted, bool(np.isfinite(wanted).all())
 
+    def listed(self, step: int) -> tuple[list[float], bool]:
+        """:meth:`at` in plain floats (the same numbers), for a loop that works in floats."""
+        if self.table is None or self.finite is None:
+            wanted, finite = self.at(step)
+            return wanted.tolist(), finite
+        if self._listed is None:  # converted once, not a row at each control step
+            self._listed = (self.table.tolist(), self.finite.tolist())
+        rows, finite_rows = self._listed
+        period = step // self.every
+        return rows[period], finite_rows[period]
+
     def _check(self, given: int) -> None:
         if given != self.joints:
             raise RevoltError(f"brain gave {given} targets for {self.joints} joints")
@@ -89,28 +101,22 @@ def servo_velocities(wanted: Array, angles: Array, settings: SimSettings) -> Arr
     return velocity
 
 
-class VelocityServo:
-    """:func:`servo_velocities` for a loop that asks every control period: the same
-    numbers, written into one array of its own (returned, and overwritten by the next
-    call), with the settings' constants converted once.
+def servo_velocity_list(
+    wanted: Sequence[float], angles: Sequence[float], gain: float, top: float
+) -> list[float]:
+    """:func:`servo_velocities` in plain floats, the same bits, for a loop that asks every
+    control period: for a robot's few joints numpy's cost is per call, and most of it
+    goes to making arrays and converting floats.
 
-    For a robot's few joints numpy's cost is per call, and more of it goes to making
-    arrays and converting Python floats than to the arithmetic.
+    The clamp keeps a NaN as NaN, as numpy's ``maximum`` and ``minimum`` do (a NaN
+    compares false both ways).
     """
-
-    def __init__(self, settings: SimSettings, joints: int) -> None:
-        self.gain = np.float64(settings.servo_gain)
-        self.top = np.float64(settings.servo_speed)
-        self.low = -self.top
-        self.velocity = np.empty(joints)
-
-    def __call__(self, wanted: Array, angles: Array) -> Array:
-        velocity = self.velocity
-        np.subtract(wanted, angles, out=velocity)
-        np.multiply(self.gain, velocity, out=velocity)
-        np.maximum(velocity, self.low, out=velocity)
-        np.minimum(velocity, self.top, out=velocity)
-        return velocity
+    low = -top
+    velocities = []
+    for w, a in zip(wanted, angles, strict=True):
+        v = gain * (w - a)
+        velocities.append(top if v > top else low if v < low else v)
+    return velocities
 
 
 class Watch:

@@ -24,8 +24,11 @@ scene that shows the state of the step being reported).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import ctypes
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -35,7 +38,7 @@ from mujoco import rollout
 
 from revolt.measures import Measures, Pose
 from revolt.sim.battery import block_meter, update_drain
-from revolt.sim.episode import End, Targets, Tilts, VelocityServo, Watch, outcome, roll_pitch
+from revolt.sim.episode import End, Targets, Tilts, Watch, outcome, roll_pitch, servo_velocity_list
 from revolt.sim.job import Job, refused
 from revolt.sim.mujoco_model import MujocoRobot, SharedCommand, as_slice, compile_robot
 from revolt.sim.mujoco_scene import MujocoScene, core_pose, pose_of
@@ -53,6 +56,7 @@ PERIODS_PER_BLOCK = 8
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
 
 _roller: Any = None
+_timer: list[Any] = []  # MuJoCo's time callback slot, once looked up (None: not found)
 
 
 def _rollout() -> Any:
@@ -95,9 +99,48 @@ def simulate_mujoco(
     robot = compile_robot(job.urdf, job.settings, task=job.task)
     episode = _Episode(robot, job, recorder, stepped)
     try:
-        return episode.run()
+        with _timers_off():
+            return episode.run()
     finally:
         episode.close()
+
+
+@contextmanager
+def _timers_off() -> Iterator[None]:
+    """MuJoCo's profiling timers off while an episode runs, then as they were.
+
+    MuJoCo times each stage of a step through its C global ``mjcb_time`` (no timer runs
+    when it is NULL), and the Python bindings install a clock there that is read some 30
+    times a step: a few percent of a step, for ``MjData.timer`` figures that nothing here
+    reads. The timers enter no state, so the states are the same bits with them or
+    without. A clock that someone set (``mujoco.set_mjcb_time``, e.g. a profile) is theirs.
+    """
+    slot = _timer_slot()
+    if slot is None or mujoco.get_mjcb_time() is not None:
+        yield
+        return
+    clock = slot.value
+    slot.value = None
+    try:
+        yield
+    finally:
+        slot.value = clock
+
+
+def _timer_slot() -> Any:
+    """``mjcb_time`` in the MuJoCo library the bindings loaded, or None if not found."""
+    if not _timer:
+        folder = Path(mujoco.__file__).parent
+        names = ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll")
+        found = [path for name in names for path in sorted(folder.glob(name))]
+        slot = None
+        try:
+            if found:
+                slot = ctypes.c_void_p.in_dll(ctypes.CDLL(str(found[0])), "mjcb_time")
+        except (OSError, ValueError):
+            slot = None
+        _timer.append(slot)
+    return _timer[0]
 
 
 @dataclass
@@ -176,12 +219,13 @@ class _Episode:
         # The settings compute these on every access; the loop asks for them every period.
         self.steps, self.every, self.sample_every = s.steps, s.control_every, s.sample_every
         self.position, self.original = robot.servo == "position", s.power == "original"
+        self.gain, self.top = s.servo_gain, s.servo_speed
+        self.angle_at = [int(i) for i in np.arange(len(self.state))[self.at.angles]]
         self._buffers(robot)
         self.v_prev = np.zeros(robot.joints)  # joint velocities after the last step
         self.work = 0.0  # J / dt, as PyBullet's loop counts it
         self.power = 0.0  # the last step's work / dt, for the recorder
         self.servo = s.servo_model  # the electrical measure's constants
-        self.velocity_servo = VelocityServo(s, robot.joints)
         self.commanded = True  # whether the last command was finite
         self.start = core_pose(robot.centre, robot.start)
         self.watch = Watch(s, self.start)
@@ -202,7 +246,6 @@ class _Episode:
         # power="original": each period's commands; the hinges' torques after the last step
         self.update_commands = np.zeros((PERIODS_PER_BLOCK, robot.joints))
         self.reaction = np.zeros((robot.joints, 3))
-        self.parts = np.empty((rows, robot.joints, 3))  # a shared reference's torque terms
         self.models, self.datas = [model], [self.data]
         self.state_in, self.warmstart_in = self.state[None], self.warmstart[None]
         self.data_warmstart = self.data.qacc_warmstart  # the data makes a new view per access
@@ -265,14 +308,15 @@ class _Episode:
         block = _Block(first)
         state, recorder = self.state, self.recorder
         for row, n, states, sensors, controls in self._plan(first):
-            reason, pose = self._check(state.tolist(), self.commanded)
+            values = state.tolist()  # one conversion, then cheap reads
+            reason, pose = self._check(values, self.commanded)
             if reason is not None:
                 block.reason = reason
                 break
             if recorder is not None:  # only a recorder looks at them again
                 block.before.append(state.copy())
             block.poses.append(pose)
-            self._command(first + row, row, n)
+            self._command(first + row, row, n, values)
             block.commands.append(self.commanded)
             self._advance(n, states, sensors, controls)
             block.rows = row + n
@@ -292,13 +336,15 @@ class _Episode:
             self.plans[left] = plan
         return plan
 
-    def _command(self, step: int, row: int, n: int) -> None:
-        """Set the servos' command for the period of ``n`` steps starting at ``step``."""
-        wanted, self.commanded = self.targets.at(step)
+    def _command(self, step: int, row: int, n: int, state: list[float]) -> None:
+        """Set the servos' command for the period of ``n`` steps starting at ``step``, in
+        ``state`` (``self.state`` as plain floats)."""
+        wanted, self.commanded = self.targets.listed(step)
         if self.position:
             self.controls[row : row + n] = wanted
             return
-        command = self.velocity_servo(wanted, self.state[self.at.angles])
+        angles = [state[i] for i in self.angle_at]
+        command = servo_velocity_list(wanted, angles, self.gain, self.top)
         if self.original:
             self.update_commands[row // self.every] = command
         if self.robot.shared:  # one reference turns at 1 rad/s, each tendon scaled by its command
@@ -375,7 +421,14 @@ class _Episode:
             if robot.servo == "position":
                 torques = self.sensors[:rows, : robot.joints] - robot.damping * velocities
             elif robot.shared:
-                torques = self._shared_torques(states, self.sensors[:rows])
+                # Per servo: its hinge's torque sensor (3 values) and limit force (1). The
+                # sensor's axial part is the servo's torque plus the limit's, which pushes
+                # down from the upper bound and up from the lower (the ranges straddle 0).
+                readings = self.sensors[:rows].reshape(rows, robot.joints, 4)
+                axial = readings[:, :, 0] * robot.axes[:, 0]
+                axial += readings[:, :, 1] * robot.axes[:, 1]
+                axial += readings[:, :, 2] * robot.axes[:, 2]
+                torques = axial + np.sign(states[:, self.at.angles]) * readings[:, :, 3]
             else:
                 # The tendon's friction is the only force on a reference hinge; a period's
                 # first step starts from the commanded velocity, the others where the last
@@ -387,24 +440,6 @@ class _Episode:
                 before[::every] = self.reference_before[:rows:every]
                 torques = -robot.reference_inertia * (after - before) / dt
         return torques, velocities
-
-    def _shared_torques(self, states: Array, sensors: Array) -> Array:
-        """Each step's torques of the servos with a shared reference (errors ignored).
-
-        Per servo: its hinge's torque sensor (3 values) and limit force (1). The sensor's
-        axial part is the servo's torque plus the limit's, which pushes down from the upper
-        bound and up from the lower (the ranges straddle 0). The axial part is
-        ``x a_x + y a_y + z a_z``, added in that order.
-        """
-        rows = len(states)
-        readings = sensors.reshape(rows, self.robot.joints, 4)
-        parts = np.multiply(readings[:, :, :3], self.robot.axes, out=self.parts[:rows])
-        torques = parts[:, :, 0] + parts[:, :, 1]
-        torques += parts[:, :, 2]
-        limits = np.sign(states[:, self.at.angles])
-        limits *= readings[:, :, 3]
-        torques += limits
-        return torques
 
     def _meter(self, torques: Array, velocities: Array) -> tuple[Array, Array]:
         """Each step's work / dt and the running total after it."""

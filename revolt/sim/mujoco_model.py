@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import logging
 import xml.etree.ElementTree as ElementTree
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import mujoco
@@ -178,16 +179,13 @@ class SharedCommand:
         # The tendons wrap two joints each, so their reference coefficients are evenly
         # spaced: a view of them, made once, takes the command in place.
         weights, at = robot.model.wrap_prm, as_slice(robot.coefficients)
-        self._weights, self._at = weights, at
-        self._view = weights[at] if isinstance(at, slice) else None
+        self._weights: Array = weights[at] if isinstance(at, slice) else weights
+        self._at: slice | Index = slice(None) if isinstance(at, slice) else at
 
-    def set(self, command: Array) -> None:
+    def set(self, command: Sequence[float]) -> None:
         """Write the command of the period about to start (rad/s, one per servo) as its
         tendons' weights on the reference (minus the command: ``hinge - c_k x reference``)."""
-        if self._view is not None:
-            np.negative(command, out=self._view)
-        else:
-            self._weights[self._at] = -command
+        self._weights[self._at] = [-c for c in command]
 
 
 def as_slice(index: Index) -> slice | Index:
