@@ -24,11 +24,8 @@ scene that shows the state of the step being reported).
 
 from __future__ import annotations
 
-import ctypes
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -40,14 +37,15 @@ from revolt.measures import Measures, Pose
 from revolt.sim.battery import block_meter, update_drain
 from revolt.sim.episode import End, Targets, Tilts, Watch, outcome, roll_pitch, servo_velocity_list
 from revolt.sim.job import Job, refused
-from revolt.sim.mujoco_model import MujocoRobot, SharedCommand, as_slice, compile_robot
+from revolt.sim.mujoco_model import MujocoRobot, SharedCommand, compile_robot
 from revolt.sim.mujoco_scene import MujocoScene, core_pose, pose_of
+from revolt.sim.mujoco_state import places
+from revolt.sim.mujoco_timers import timers_off
 from revolt.sim.recording import ControlState, Recorder
 
 __all__ = ["MUJOCO", "PERIODS_PER_BLOCK", "MujocoEngine", "simulate_mujoco"]
 
 Array = npt.NDArray[np.float64]
-Index = npt.NDArray[np.intp]
 
 #: Control periods simulated before the meter and checks run over them: enough that numpy's
 #: per-call cost vanishes, few enough that little is simulated past the end of a run.
@@ -56,7 +54,6 @@ PERIODS_PER_BLOCK = 8
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
 
 _roller: Any = None
-_timer: list[Any] = []  # MuJoCo's time callback slot, once looked up (None: not found)
 
 
 def _rollout() -> Any:
@@ -99,48 +96,10 @@ def simulate_mujoco(
     robot = compile_robot(job.urdf, job.settings, task=job.task)
     episode = _Episode(robot, job, recorder, stepped)
     try:
-        with _timers_off():
+        with timers_off():
             return episode.run()
     finally:
         episode.close()
-
-
-@contextmanager
-def _timers_off() -> Iterator[None]:
-    """MuJoCo's profiling timers off while an episode runs, then as they were.
-
-    MuJoCo times each stage of a step through its C global ``mjcb_time`` (no timer runs
-    when it is NULL), and the Python bindings install a clock there that is read some 30
-    times a step: a few percent of a step, for ``MjData.timer`` figures that nothing here
-    reads. The timers enter no state, so the states are the same bits with them or
-    without. A clock that someone set (``mujoco.set_mjcb_time``, e.g. a profile) is theirs.
-    """
-    slot = _timer_slot()
-    if slot is None or mujoco.get_mjcb_time() is not None:
-        yield
-        return
-    clock = slot.value
-    slot.value = None
-    try:
-        yield
-    finally:
-        slot.value = clock
-
-
-def _timer_slot() -> Any:
-    """``mjcb_time`` in the MuJoCo library the bindings loaded, or None if not found."""
-    if not _timer:
-        folder = Path(mujoco.__file__).parent
-        names = ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll")
-        found = [path for name in names for path in sorted(folder.glob(name))]
-        slot = None
-        try:
-            if found:
-                slot = ctypes.c_void_p.in_dll(ctypes.CDLL(str(found[0])), "mjcb_time")
-        except (OSError, ValueError):
-            slot = None
-        _timer.append(slot)
-    return _timer[0]
 
 
 @dataclass
@@ -160,38 +119,6 @@ class _Block:
     poses: list[Pose] = field(default_factory=list)
     commands: list[bool] = field(default_factory=list)
     reason: str | None = None
-
-
-@dataclass(frozen=True)
-class _Places:
-    """Where MuJoCo's full physics state vector holds what an episode reads and writes:
-    slices where the places follow one another (:func:`as_slice`), else index arrays."""
-
-    qpos: slice
-    qvel: slice
-    free: slice  # the core's free joint in qpos: position, then quaternion w first
-    quaternion: slice
-    angles: slice | Index  # each hinge's angle, in joint order
-    velocities: slice | Index  # each hinge's velocity
-    references: slice | Index  # the reference hinges' velocities
-    reference: int  # the shared reference's velocity (-1 without one)
-
-
-def _places(robot: MujocoRobot) -> _Places:
-    model = robot.model
-    qpos_at = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME.value)
-    qvel_at = qpos_at + model.nq
-    references = qvel_at + robot.references
-    return _Places(
-        qpos=slice(qpos_at, qvel_at),
-        qvel=slice(qvel_at, qvel_at + model.nv),
-        free=slice(qpos_at, qpos_at + 7),
-        quaternion=slice(qpos_at + 3, qpos_at + 7),
-        angles=as_slice(qpos_at + robot.angles),
-        velocities=as_slice(qvel_at + robot.dofs),
-        references=as_slice(references),
-        reference=int(references[0]) if robot.shared else -1,
-    )
 
 
 #: One period of a block: its first row, its steps, and the views of the buffers its
@@ -215,7 +142,7 @@ class _Episode:
         self.data.qpos[:] = robot.start
         mujoco.mj_getState(model, self.data, self.state, _STATE)
         self.warmstart = np.zeros(model.nv)
-        self.at = _places(robot)
+        self.at = places(robot)
         # The settings compute these on every access; the loop asks for them every period.
         self.steps, self.every, self.sample_every = s.steps, s.control_every, s.sample_every
         self.position, self.original = robot.servo == "position", s.power == "original"

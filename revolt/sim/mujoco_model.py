@@ -53,6 +53,7 @@ import numpy.typing as npt
 from revolt.errors import RevoltError
 from revolt.sim.episode import GRAVITY
 from revolt.sim.mujoco_settings import MujocoSettings
+from revolt.sim.mujoco_state import as_slice
 from revolt.sim.settings import SimSettings
 from revolt.sim.tasks import TaskSettings
 from revolt.sim.terrain import add_to_mujoco, clearance
@@ -63,7 +64,6 @@ __all__ = [
     "MujocoRobot",
     "Servo",
     "SharedCommand",
-    "as_slice",
     "compile_robot",
     "servos",
 ]
@@ -186,17 +186,6 @@ class SharedCommand:
         """Write the command of the period about to start (rad/s, one per servo) as its
         tendons' weights on the reference (minus the command: ``hinge - c_k x reference``)."""
         self._weights[self._at] = [-c for c in command]
-
-
-def as_slice(index: Index) -> slice | Index:
-    """``index`` as a slice when its entries are evenly spaced and increasing (a slice
-    reads a view and writes in place, where an index array makes a copy), else itself."""
-    if len(index) == 0:
-        return index
-    step = int(index[1] - index[0]) if len(index) > 1 else 1
-    if step > 0 and np.array_equal(np.diff(index), np.full(len(index) - 1, step)):
-        return slice(int(index[0]), int(index[-1]) + 1, step)
-    return index
 
 
 def servos(urdf: str) -> list[Servo]:
