@@ -105,10 +105,19 @@ def test_rollouts_and_plain_steps_give_the_same_bits(settings: SimSettings) -> N
         assert run(robot, settings) == run(robot, settings, stepped=True)
 
 
-def test_the_block_size_does_not_change_the_result(monkeypatch: pytest.MonkeyPatch) -> None:
-    expected = run(mover(), SHORT)
-    monkeypatch.setattr("revolt.sim.mujoco_engine.PERIODS_PER_BLOCK", 1)
-    assert run(mover(), SHORT) == expected
+@pytest.mark.parametrize(("short", "long", "margin"), [(1, 1, 4.0), (1, 5, 0.0), (3, 2, 0.5)])
+def test_the_block_size_does_not_change_the_result(
+    monkeypatch: pytest.MonkeyPatch, short: int, long: int, margin: float
+) -> None:
+    settings = dataclasses.replace(SHORT, duration=4.0)
+    for capacity in (1e6, 0.1):  # long blocks from the second on; a battery running dry
+        expected = run(mover(), dataclasses.replace(settings, capacity=capacity))
+        assert expected.depleted == (capacity < 1.0)
+        with monkeypatch.context() as patch:
+            patch.setattr("revolt.sim.mujoco_engine.PERIODS_PER_BLOCK", short)
+            patch.setattr("revolt.sim.mujoco_engine.PERIODS_PER_LONG_BLOCK", long)
+            patch.setattr("revolt.sim.mujoco_engine.LONG_BLOCK_MARGIN", margin)
+            assert run(mover(), dataclasses.replace(settings, capacity=capacity)) == expected
 
 
 def _capacity_running_dry_at(robot: Robot, settings: SimSettings, step: int) -> float:

@@ -50,6 +50,10 @@ Array = npt.NDArray[np.float64]
 #: Control periods simulated before the meter and checks run over them: enough that numpy's
 #: per-call cost vanishes, few enough that little is simulated past the end of a run.
 PERIODS_PER_BLOCK = 8
+#: The periods of a block while the battery is far from running dry (fewer numpy calls).
+PERIODS_PER_LONG_BLOCK = 32
+#: How many long blocks the battery must still hold, at its mean drain so far, for one.
+LONG_BLOCK_MARGIN = 4.0
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
 
@@ -146,6 +150,7 @@ class _Episode:
         # The settings compute these on every access; the loop asks for them every period.
         self.steps, self.every, self.sample_every = s.steps, s.control_every, s.sample_every
         self.position, self.original = robot.servo == "position", s.power == "original"
+        self.dry = s.capacity / s.timestep  # the work (J / dt) that empties the battery
         self.gain, self.top = s.servo_gain, s.servo_speed
         self.angle_at = [int(i) for i in np.arange(len(self.state))[self.at.angles]]
         self._buffers(robot)
@@ -165,13 +170,14 @@ class _Episode:
     def _buffers(self, robot: MujocoRobot) -> None:
         """A block's buffers, and the rollout's arguments: made once, as it is called
         every control period."""
-        model, rows = robot.model, PERIODS_PER_BLOCK * self.every
+        self.most = max(PERIODS_PER_BLOCK, PERIODS_PER_LONG_BLOCK)
+        model, rows = robot.model, self.most * self.every
         self.states = np.empty((rows, len(self.state)))
         self.sensors = np.empty((rows, model.nsensordata))
         self.controls = np.zeros((rows, model.nu))
         self.reference_before = np.empty((rows, len(robot.references)))  # commands, per period
         # power="original": each period's commands; the hinges' torques after the last step
-        self.update_commands = np.zeros((PERIODS_PER_BLOCK, robot.joints))
+        self.update_commands = np.zeros((self.most, robot.joints))
         self.reaction = np.zeros((robot.joints, 3))
         self.models, self.datas = [model], [self.data]
         self.state_in, self.warmstart_in = self.state[None], self.warmstart[None]
@@ -227,14 +233,14 @@ class _Episode:
     # -- simulating a block ----------------------------------------------------------------
 
     def _simulate(self, first: int) -> _Block:
-        """Up to :data:`PERIODS_PER_BLOCK` periods from step ``first``, each checked first.
+        """A block of periods from step ``first`` (:meth:`_periods`), each checked first.
 
         Which checks count (and so the last sane pose) is settled by :meth:`_consume`,
         once it is known on which step the run ends.
         """
         block = _Block(first)
         state, recorder = self.state, self.recorder
-        for row, n, states, sensors, controls in self._plan(first):
+        for row, n, states, sensors, controls in self._plan(first, self._periods(first)):
             values = state.tolist()  # one conversion, then cheap reads
             reason, pose = self._check(values, self.commanded)
             if reason is not None:
@@ -249,10 +255,23 @@ class _Episode:
             block.rows = row + n
         return block
 
-    def _plan(self, first: int) -> list[_Period]:
-        """The periods of the block from step ``first`` (the same for every block but a
-        run's last, so each is made once)."""
-        left = min(self.steps - first, PERIODS_PER_BLOCK * self.every)
+    def _periods(self, first: int) -> int:
+        """How many periods the block from step ``first`` simulates: long blocks while the
+        battery, drained at its mean rate so far, would outlast several of them, short
+        ones before (nothing is known yet) and near the end, where a block runs past the
+        step the battery runs dry and that simulation is thrown away."""
+        if first == 0:
+            return PERIODS_PER_BLOCK
+        left, rate = self.dry - self.work, self.work / first  # J / dt, and per step
+        long_steps = PERIODS_PER_LONG_BLOCK * self.every
+        if left > LONG_BLOCK_MARGIN * long_steps * rate:
+            return PERIODS_PER_LONG_BLOCK
+        return PERIODS_PER_BLOCK
+
+    def _plan(self, first: int, periods: int) -> list[_Period]:
+        """The ``periods`` periods of the block from step ``first`` (the same for every
+        block of that size but a run's last, so each is made once)."""
+        left = min(self.steps - first, periods * self.every)
         plan = self.plans.get(left)
         if plan is None:
             plan = []
@@ -317,7 +336,7 @@ class _Episode:
             drawn, work = self._original_drain(block.rows)
         else:
             drawn, work = self._meter(torques, velocities)
-        dry = np.flatnonzero(work >= s.capacity / s.timestep)
+        dry = np.flatnonzero(work >= self.dry)
         rows = int(dry[0]) + 1 if dry.size else block.rows
         periods = -(-rows // s.control_every)  # the periods that started before the end
         if periods:
