@@ -36,11 +36,12 @@ __all__ = [
 #: current defaults (docs/ENGINES.md, "What each engine costs", first row). Shorter or
 #: longer evaluations scale with their simulated time.
 BENCH_CPU_S_PER_MINUTE: Mapping[str, float] = {"pybullet": 0.694, "mujoco": 0.115}
-#: Share of evaluations the cache answers in a new run: the bench's short two-experiment
-#: run (``scripts/bench.py --parts evolved``, ``cache_reuse_share``, docs/PERFORMANCE.md);
-#: whole runs reused more (docs/PERFORMANCE.md has their shares), so this errs on the long
-#: side.
-BENCH_REUSE = 0.465
+#: Share of evaluations the cache answers in a new run, per engine: the bench's short
+#: two-experiment run on each (``scripts/bench.py --parts evolved,engines``,
+#: ``cache_reuse_share`` and ``cache_reuse_share_mujoco``; docs/PERFORMANCE.md, "The
+#: paper's protocol on both engines"); whole runs reused more (docs/PERFORMANCE.md has
+#: their shares), so this errs on the long side.
+BENCH_REUSE: Mapping[str, float] = {"pybullet": 0.399, "mujoco": 0.457}
 #: A run estimated longer than this (wall seconds) asks for confirmation in a terminal.
 CONFIRM_ABOVE_S = 3600.0
 
@@ -136,7 +137,7 @@ def make_plan(
             source = "database"
         else:
             cpu = BENCH_CPU_S_PER_MINUTE[engine] * config.simulation.duration / 60.0
-            reuse, source = BENCH_REUSE, "bench"
+            reuse, source = BENCH_REUSE[engine], "bench"
         if not config.executor.cache:
             reuse = 0.0
         plans.append(

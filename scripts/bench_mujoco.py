@@ -57,9 +57,15 @@ def model_option(tweak: Tweak) -> Callable[[], contextlib.AbstractContextManager
     return lambda: _patched("compile_robot", tweaked)
 
 
+@contextlib.contextmanager
+def _blocks(count: int) -> Iterator[None]:
+    with _patched("PERIODS_PER_BLOCK", count), _patched("PERIODS_PER_LONG_BLOCK", count):
+        yield
+
+
 def periods_per_block(count: int) -> Callable[[], contextlib.AbstractContextManager[None]]:
-    """A study's context: the episode simulates ``count`` control periods per block."""
-    return lambda: _patched("PERIODS_PER_BLOCK", count)
+    """A study's context: the episode simulates ``count`` control periods in every block."""
+    return lambda: _blocks(count)
 
 
 def _option(**values: Any) -> Tweak:
@@ -125,8 +131,8 @@ def variants() -> dict[str, dict[str, Any]]:
         "self_collision off (a bound)": {"self_collision": False},
     }
     out.update({name: {"within": model_option(tweak)} for name, tweak in OPTIONS.items()})
-    for count in (16, 32):
-        out[f"{count} periods per block (default 8)"] = {"within": periods_per_block(count)}
+    for count in (8, 16):  # the default: 8, and 32 while the battery is far from dry
+        out[f"{count} periods in every block"] = {"within": periods_per_block(count)}
     out["the defaults again (the noise)"] = {}  # what a speed-up of nothing reads as
     return out
 

@@ -59,7 +59,7 @@ def test_bench_runs_every_default_part_and_prints_its_json(tmp_path: Path) -> No
         assert rows and all(row["speed_up"] > 0.0 and row["robots_run"] == 2 for row in rows)
         assert all({"spearman_speed", "spearman_energy", "identical"} <= set(row) for row in rows)
     same = {row["setting"]: row["identical"] for row in result["mujoco_settings_study"]}
-    assert same["16 periods per block (default 8)"] == 2  # revolt's blocks change no bit
+    assert same["8 periods in every block"] == 2  # revolt's blocks change no bit
     assert "peer" in result or "peer_skipped" in result
     assert result["startup_help_s"] > 0.0 and result["startup_version_cpu_s"] > 0.0
     parts = ("startup", "small", "snake", "largest", "pool", "memory", "evolved", "settings")

@@ -31,7 +31,8 @@ def test_the_paper_protocol_is_planned_as_a_long_run() -> None:
     per_run = evolution.mu + evolution.generations * evolution.lam
     assert (len(configs), configs[0].repetitions, evolution.mu) == (2, 10, 100)
     assert plan.evaluations == 2 * 10 * per_run
-    expected = plan.evaluations * (1 - BENCH_REUSE) * BENCH_CPU_S_PER_MINUTE["pybullet"]
+    bench = BENCH_CPU_S_PER_MINUTE["pybullet"]
+    expected = plan.evaluations * (1 - BENCH_REUSE["pybullet"]) * bench
     assert plan.cpu_s == pytest.approx(expected)
     assert plan.wall_s == pytest.approx(expected / configs[0].executor.workers)
     assert plan.needs_confirmation

@@ -11,9 +11,13 @@ tilt is sampled every ``sample_every`` steps. The model is :mod:`revolt.sim.mujo
 Speed. Python at every physics step would cost as much as the physics, so each control
 period is stepped in C by ``mujoco.rollout`` (one call, the command fixed for the period)
 and its states are kept; the meter, the checks and the samples then run in numpy over a
-block of periods. What happens before the battery runs dry does not depend on what comes
-after, so a block simulated past that step ends the run on the same step as stepping one
-at a time (``stepped=True``, the reference the tests hold the fast path to).
+block of periods (long blocks while the battery is far from running dry, short ones near
+its end). What happens before the battery runs dry does not depend on what comes after,
+so a block simulated past that step ends the run on the same step as stepping one at a
+time (``stepped=True``, the reference the tests hold the fast path to), whatever the
+block's size. Each period's check and command work in plain floats, from one conversion
+of the state: on a robot's few joints numpy's cost per call is more than the arithmetic.
+MuJoCo's profiling timers are off while an episode runs (:mod:`revolt.sim.mujoco_timers`).
 
 Determinism: MuJoCo runs single-threaded here, the rollout and ``mj_step`` compute the
 same states, and the meter adds the same numbers in the same order whatever the block, so
@@ -43,7 +47,14 @@ from revolt.sim.mujoco_state import places
 from revolt.sim.mujoco_timers import timers_off
 from revolt.sim.recording import ControlState, Recorder
 
-__all__ = ["MUJOCO", "PERIODS_PER_BLOCK", "MujocoEngine", "simulate_mujoco"]
+__all__ = [
+    "LONG_BLOCK_MARGIN",
+    "MUJOCO",
+    "PERIODS_PER_BLOCK",
+    "PERIODS_PER_LONG_BLOCK",
+    "MujocoEngine",
+    "simulate_mujoco",
+]
 
 Array = npt.NDArray[np.float64]
 
@@ -152,7 +163,6 @@ class _Episode:
         self.position, self.original = robot.servo == "position", s.power == "original"
         self.dry = s.capacity / s.timestep  # the work (J / dt) that empties the battery
         self.gain, self.top = s.servo_gain, s.servo_speed
-        self.angle_at = [int(i) for i in np.arange(len(self.state))[self.at.angles]]
         self._buffers(robot)
         self.v_prev = np.zeros(robot.joints)  # joint velocities after the last step
         self.work = 0.0  # J / dt, as PyBullet's loop counts it
@@ -170,14 +180,14 @@ class _Episode:
     def _buffers(self, robot: MujocoRobot) -> None:
         """A block's buffers, and the rollout's arguments: made once, as it is called
         every control period."""
-        self.most = max(PERIODS_PER_BLOCK, PERIODS_PER_LONG_BLOCK)
-        model, rows = robot.model, self.most * self.every
+        self.longest = max(PERIODS_PER_BLOCK, PERIODS_PER_LONG_BLOCK)
+        model, rows = robot.model, self.longest * self.every
         self.states = np.empty((rows, len(self.state)))
         self.sensors = np.empty((rows, model.nsensordata))
         self.controls = np.zeros((rows, model.nu))
         self.reference_before = np.empty((rows, len(robot.references)))  # commands, per period
         # power="original": each period's commands; the hinges' torques after the last step
-        self.update_commands = np.zeros((self.most, robot.joints))
+        self.update_commands = np.zeros((self.longest, robot.joints))
         self.reaction = np.zeros((robot.joints, 3))
         self.models, self.datas = [model], [self.data]
         self.state_in, self.warmstart_in = self.state[None], self.warmstart[None]
@@ -283,13 +293,13 @@ class _Episode:
         return plan
 
     def _command(self, step: int, row: int, n: int, state: list[float]) -> None:
-        """Set the servos' command for the period of ``n`` steps starting at ``step``, in
-        ``state`` (``self.state`` as plain floats)."""
+        """Set the servos' command for the period of ``n`` steps starting at ``step``, from
+        ``state`` (``self.state`` in plain floats)."""
         wanted, self.commanded = self.targets.listed(step)
         if self.position:
             self.controls[row : row + n] = wanted
             return
-        angles = [state[i] for i in self.angle_at]
+        angles = [state[i] for i in self.at.angle_at]
         command = servo_velocity_list(wanted, angles, self.gain, self.top)
         if self.original:
             self.update_commands[row // self.every] = command

@@ -32,6 +32,7 @@ class Places:
     free: slice  # the core's free joint in qpos: its position, then its quaternion w first
     quaternion: slice
     angles: slice | Index  # each hinge's angle, in joint order
+    angle_at: tuple[int, ...]  # the same places as ints, to read a state in plain floats
     velocities: slice | Index  # each hinge's velocity
     references: slice | Index  # the reference hinges' velocities
     reference: int  # the shared reference's velocity (-1 without one)
@@ -43,12 +44,14 @@ def places(robot: MujocoRobot) -> Places:
     qpos_at = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME.value)
     qvel_at = qpos_at + model.nq
     references = qvel_at + robot.references
+    angles = qpos_at + robot.angles
     return Places(
         qpos=slice(qpos_at, qvel_at),
         qvel=slice(qvel_at, qvel_at + model.nv),
         free=slice(qpos_at, qpos_at + 7),
         quaternion=slice(qpos_at + 3, qpos_at + 7),
-        angles=as_slice(qpos_at + robot.angles),
+        angles=as_slice(angles),
+        angle_at=tuple(int(i) for i in angles),
         velocities=as_slice(qvel_at + robot.dofs),
         references=as_slice(references),
         reference=int(references[0]) if robot.shared else -1,
