@@ -12,6 +12,8 @@ import dataclasses
 import hashlib
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -151,3 +153,15 @@ def test_the_float_servo_gives_numpys_bits_on_edge_values() -> None:
             wanted.tolist(), angles.tolist(), settings.servo_gain, settings.servo_speed
         )
         assert np.array(got).tobytes() == expected.tobytes()
+
+
+def test_the_ab_script_times_two_trees_in_one_process_to_the_same_bits() -> None:
+    script = REPO / "scripts" / "mujoco_ab.py"
+    args = ["--base", str(REPO), "--robots", "2", "--rounds", "1", "--duration", "0.5"]
+    done = subprocess.run(
+        [sys.executable, str(script), *args], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["identical"] and result["robots"] == 2
+    assert set(result["cpu_s_per_eval"]) == {"base", "this"} and result["this_over_base"] > 0.0
