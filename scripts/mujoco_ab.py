@@ -11,6 +11,7 @@ tree's episodes are summed. Developing and compiling are outside the timings.
 
     .venv/bin/python scripts/mujoco_ab.py --base /tmp/base --robots 12 --rounds 4
     .venv/bin/python scripts/mujoco_ab.py --base /tmp/base --capacity 3.05   # the protocol
+    .venv/bin/python scripts/mujoco_ab.py --base /tmp/base --sim power=original --rounds 1
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ def load(root: Path, args: argparse.Namespace) -> tuple[Any, list[Any]]:
 
         warm_up(("mujoco",))
         config = bench_evolved.protocol("paper-mujoco", args.duration)
-        settings = dataclasses.replace(config.simulation, capacity=args.capacity)
+        changes = {"capacity": args.capacity, **dict(_setting(text) for text in args.sim)}
+        settings = dataclasses.replace(config.simulation, **changes)
         config = dataclasses.replace(config, simulation=settings)
         rows = bench_evolved.load_set(count=args.robots)[:: args.every]
         tasks = [EvalTask.of(config, row["genotype"]) for row in rows]
@@ -54,6 +56,15 @@ def load(root: Path, args: argparse.Namespace) -> tuple[Any, list[Any]]:
     return mujoco_engine.simulate_mujoco, jobs
 
 
+def _setting(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` as a simulation setting: the value as JSON if it reads as JSON."""
+    key, _, value = text.partition("=")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--base", type=Path, required=True, help="the other revolt tree")
@@ -62,6 +73,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=2, help="turns per robot and tree")
     parser.add_argument("--duration", type=float, default=60.0, help="simulated s")
     parser.add_argument("--capacity", type=float, default=1e6, help="battery (J)")
+    parser.add_argument(
+        "--sim", action="append", default=[], metavar="KEY=VALUE", help="a simulation setting"
+    )
     args = parser.parse_args()
     sides = {"base": load(args.base.resolve(), args), "this": load(HERE, args)}
     cpu = dict.fromkeys(sides, 0.0)
@@ -85,6 +99,7 @@ def main() -> None:
         "rounds": args.rounds,
         "duration": args.duration,
         "capacity": args.capacity,
+        "settings": dict(_setting(text) for text in args.sim),
         "cpu_s_per_eval": {k: round(v / evaluations, 4) for k, v in cpu.items()},
         "this_over_base": round(cpu["this"] / cpu["base"], 4),
         "identical": True,
