@@ -4,8 +4,9 @@ The plan counts the evaluations still to do (a resumed run only its missing gene
 and prices them in CPU seconds per evaluation: the database's own stored CPU seconds for
 that experiment when it has some, else a per-engine figure measured by the bench on
 evolved robots (:data:`BENCH_CPU_S_PER_MINUTE`, less the share the cache reused there,
-:data:`BENCH_REUSE`). Evolved robots cost more than random
-ones (more joints, more contacts), so the bench figure is the honest guess for a new run.
+:data:`BENCH_REUSE`), times :data:`TERRAIN_COST` off flat ground. Evolved robots cost more
+than random ones (more joints, more contacts), so the bench figure is the honest guess for
+a new run.
 Everything here is pure: the CLI reads the store and prints.
 """
 
@@ -25,6 +26,7 @@ __all__ = [
     "BENCH_CPU_S_PER_MINUTE",
     "BENCH_REUSE",
     "CONFIRM_ABOVE_S",
+    "TERRAIN_COST",
     "ExperimentPlan",
     "Plan",
     "make_plan",
@@ -32,16 +34,22 @@ __all__ = [
 ]
 
 #: CPU seconds one evaluation of 60 simulated seconds costs on an evolved robot, per
-#: engine: ``scripts/engines.py`` on the 57 robots of ``scripts/evolved.jsonl`` with the
-#: current defaults (docs/ENGINES.md, "What each engine costs", first row). Shorter or
-#: longer evaluations scale with their simulated time.
-BENCH_CPU_S_PER_MINUTE: Mapping[str, float] = {"pybullet": 0.694, "mujoco": 0.115}
+#: engine: the bench's ``engines`` part on the 57 robots of ``scripts/evolved.jsonl`` with
+#: the current defaults, on a quiet machine (``scripts/bench.py --parts engines --repeats
+#: 2``, docs/PERFORMANCE.md "Targets"). Shorter or longer evaluations scale with their
+#: simulated time.
+BENCH_CPU_S_PER_MINUTE: Mapping[str, float] = {"pybullet": 0.986, "mujoco": 0.156}
 #: Share of evaluations the cache answers in a new run, per engine: the bench's short
 #: two-experiment run on each (``scripts/bench.py --parts evolved,engines``,
 #: ``cache_reuse_share`` and ``cache_reuse_share_mujoco``; docs/PERFORMANCE.md, "The
 #: paper's protocol on both engines"); whole runs reused more (docs/PERFORMANCE.md has
 #: their shares), so this errs on the long side.
 BENCH_REUSE: Mapping[str, float] = {"pybullet": 0.399, "mujoco": 0.457}
+#: How many times flat ground's CPU time an evaluation costs on each terrain: rough ground
+#: (a heightfield) is about 2.2 times flat ground per simulated second on MuJoCo (the
+#: studies of docs/RESULTS.md section 10.3: 0.0098-0.0112 CPU-hours per simulated
+#: robot-hour against 0.0046-0.0050 on flat ground, the same experiments and seeds).
+TERRAIN_COST: Mapping[str, float] = {"flat": 1.0, "rough": 2.2}
 #: A run estimated longer than this (wall seconds) asks for confirmation in a terminal.
 CONFIRM_ABOVE_S = 3600.0
 
@@ -136,7 +144,8 @@ def make_plan(
             cpu, reuse = rates[config.name]
             source = "database"
         else:
-            cpu = BENCH_CPU_S_PER_MINUTE[engine] * config.simulation.duration / 60.0
+            minutes = config.simulation.duration / 60.0
+            cpu = BENCH_CPU_S_PER_MINUTE[engine] * minutes * TERRAIN_COST[config.task.terrain]
             reuse, source = BENCH_REUSE[engine], "bench"
         if not config.executor.cache:
             reuse = 0.0

@@ -16,7 +16,7 @@ from click.testing import CliRunner
 
 from revolt.cli import cli
 from revolt.config import load_config
-from revolt.plan import BENCH_CPU_S_PER_MINUTE, BENCH_REUSE, make_plan, stored_rates
+from revolt.plan import BENCH_CPU_S_PER_MINUTE, BENCH_REUSE, TERRAIN_COST, make_plan, stored_rates
 from revolt.store import open_store
 
 REPO = Path(__file__).resolve().parents[1]
@@ -39,6 +39,17 @@ def test_the_paper_protocol_is_planned_as_a_long_run() -> None:
     assert not make_plan(load_config(EXPERIMENTS, "quick"), {}, {}).needs_confirmation
     mujoco = make_plan(load_config(EXPERIMENTS, "paper-mujoco"), {}, {})
     assert mujoco.cpu_s < plan.cpu_s and {e.engine for e in mujoco.experiments} == {"mujoco"}
+
+
+def test_rough_ground_is_priced_above_flat_ground() -> None:
+    beyond = REPO / "beyond.toml"
+    flat, rough = (
+        make_plan(load_config(beyond, "paper", [name]), {}, {}).experiments[0]
+        for name in ("battery", "battery-rough")
+    )
+    assert (flat.evaluations, flat.engine) == (rough.evaluations, rough.engine)
+    assert rough.cpu_s_per_eval == pytest.approx(TERRAIN_COST["rough"] * flat.cpu_s_per_eval)
+    assert rough.cpu_s > 2 * flat.cpu_s
 
 
 def test_a_resumed_run_is_priced_from_its_stored_cpu_time(tiny_evolved_db: Path) -> None:
