@@ -28,7 +28,6 @@ a 60 s MuJoCo run on the study's machine: some 7 minutes for the whole study, se
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from collections.abc import Sequence
@@ -36,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from measure_study import listed, write_study  # scripts/ is on the path when run
+from measure_study import listed, rank_columns, write_study  # scripts/ is on the path when run
 
 from revolt.analysis.data import AnalysisData, final_generation
 from revolt.analysis.queries import load_analysis
@@ -201,17 +200,7 @@ def _test(summary: pd.DataFrame, question: str, a: str, b: str, column: str) -> 
     }
     if not x or not y:
         return {**row, "test": "not computed: a group has no finished repetition"}
-    result = rank_test(x, y, paired=False, seed=SEED)
-    low, high = result.ci if result.ci is not None else (math.nan, math.nan)
-    return {
-        **row,
-        "p": result.p,
-        "least_p": result.smallest_p,
-        "a12": result.a12,
-        "difference": result.difference,
-        "ci_low": low,
-        "ci_high": high,
-    }
+    return {**row, **rank_columns(rank_test(x, y, paired=False, seed=SEED))}
 
 
 def main() -> None:

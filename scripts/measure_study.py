@@ -145,11 +145,14 @@ def _row(
     }
     if not x or not y:
         return {**row, "test": "not computed: a group has no repetition"}
-    result: RankTest = rank_test(x, y, paired=paired, seed=SEED)
+    result = rank_test(x, y, paired=paired, seed=SEED)
+    return {**row, "test": result.test, **rank_columns(result)}
+
+
+def rank_columns(result: RankTest) -> dict[str, object]:
+    """A rank test's figures as the columns of a study's ``tests.csv``."""
     low, high = result.ci if result.ci is not None else (math.nan, math.nan)
     return {
-        **row,
-        "test": result.test,
         "p": result.p,
         "least_p": result.smallest_p,
         "a12": result.a12,

@@ -8,6 +8,7 @@ import uuid
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
+import numpy as np
 from click.testing import CliRunner, Result
 from sqlalchemy import URL, create_engine, text
 
@@ -104,3 +105,13 @@ def assert_one_line(result: Result, code: int, *fragments: str) -> str:
     for fragment in fragments:
         assert fragment in lines[0], lines[0]
     return lines[0]
+
+
+class Still:
+    """A brain that holds every joint at angle 0."""
+
+    def __init__(self, joints: int) -> None:
+        self.joints = joints
+
+    def targets(self, t: float) -> np.ndarray:
+        return np.zeros(self.joints)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import Log, assert_one_line, cli
+from helpers import Log, Still, assert_one_line, cli
 
 from revolt.body import BodySettings, develop, to_urdf
 from revolt.genotype import GenotypeSettings, from_text, random_genotype
@@ -31,16 +31,6 @@ HOLDER = develop(from_text({"C": "C addf AJ1(2, 1, 10) addf B"}), BodySettings()
 BRICKS = develop(from_text({"C": "C addf B addl B"}), BodySettings(), 1)
 # A random 9-joint robot that moves a lot (seed 13, as in tests/test_mujoco.py).
 MOVER = develop(random_genotype(np.random.default_rng(13), GenotypeSettings()), BodySettings(), 3)
-
-
-class Still:
-    """A brain that holds every joint at angle 0."""
-
-    def __init__(self, joints: int) -> None:
-        self.joints = joints
-
-    def targets(self, t: float) -> np.ndarray:
-        return np.zeros(self.joints)
 
 
 def _settings(engine: str, power: str = "electrical", **changes: object) -> SimSettings:
