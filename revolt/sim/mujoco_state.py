@@ -9,18 +9,32 @@ them at every control period.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import mujoco
 import numpy as np
 import numpy.typing as npt
 
-if TYPE_CHECKING:
-    from revolt.sim.mujoco_model import MujocoRobot
-
 __all__ = ["Places", "as_slice", "places"]
 
 Index = npt.NDArray[np.intp]
+
+
+class _Compiled(Protocol):
+    """What :func:`places` reads of a compiled robot (a
+    :class:`~revolt.sim.mujoco_model.MujocoRobot`; named by shape, as the model module
+    imports this one)."""
+
+    @property
+    def model(self) -> mujoco.MjModel: ...
+    @property
+    def angles(self) -> Index: ...
+    @property
+    def dofs(self) -> Index: ...
+    @property
+    def references(self) -> Index: ...
+    @property
+    def shared(self) -> bool: ...
 
 
 @dataclass(frozen=True)
@@ -38,7 +52,7 @@ class Places:
     reference: int  # the shared reference's velocity (-1 without one)
 
 
-def places(robot: MujocoRobot) -> Places:
+def places(robot: _Compiled) -> Places:
     """Where ``robot``'s state vector holds its parts."""
     model = robot.model
     qpos_at = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME.value)
