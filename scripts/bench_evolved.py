@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy import stats
 
 from revolt.config import ExperimentConfig, load_config
@@ -204,7 +205,7 @@ def evolved_summary(timed: Sequence[Timed]) -> dict[str, Any]:
     }
 
 
-def idle_share(costs: Sequence[float], workers: int = 2) -> float:
+def idle_share(costs: Sequence[float] | npt.NDArray[np.float64], workers: int = 2) -> float:
     """The share of worker time left idle when ``costs`` are handed out in this order.
 
     Each job goes to the first worker to come free (list scheduling); the generation

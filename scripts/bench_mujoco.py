@@ -47,7 +47,7 @@ def _patched(name: str, value: Any) -> Iterator[None]:
 
 def model_option(tweak: Tweak) -> Callable[[], contextlib.AbstractContextManager[None]]:
     """A study's context: every model the engine compiles is changed by ``tweak`` first."""
-    compile_robot = mujoco_engine.compile_robot
+    compile_robot = mujoco_engine.compile_robot  # type: ignore[attr-defined]  # the name the engine calls
 
     def tweaked(*args: Any, **kw: Any) -> Any:
         robot = compile_robot(*args, **kw)

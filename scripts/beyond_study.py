@@ -32,6 +32,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import pandas as pd
@@ -108,7 +109,8 @@ def _summarise_one(db: Path, fast: float, split: bool, threshold: float) -> pd.D
         shares = _holding_shares(store, robots, threshold) if split else None
     capacity = {name: c.simulation.capacity for name, c in data.configs.items()}
     rows = []
-    for (experiment, repetition), group in robots.groupby(["experiment", "repetition"]):
+    for key, group in robots.groupby(["experiment", "repetition"]):
+        experiment, repetition = cast(tuple[str, int], key)
         name = str(experiment)
         row = _values(name, int(repetition), group, fast, capacity[name])
         if shares is not None:

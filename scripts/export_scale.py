@@ -119,7 +119,7 @@ def _flush(connection: Connection, pending: dict[Any, list[dict[str, Any]]]) -> 
     robots = len(pending[_ROBOTS])
     for table in _TABLES:
         if pending[table]:
-            connection.execute(insert(table), pending[table])
+            connection.execute(insert(table), pending[table])  # type: ignore[arg-type]
             pending[table] = []
     return robots
 

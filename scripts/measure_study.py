@@ -31,6 +31,7 @@ import argparse
 import itertools
 import math
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import pandas as pd
@@ -59,7 +60,8 @@ def summarise(label: str, db: Path) -> pd.DataFrame:
         keyed = identities(data, valid)
         planned = {name: c.evolution.generations for name, c in data.configs.items()}
     rows = []
-    for (experiment, repetition), robots in keyed.groupby(["experiment", "repetition"]):
+    for key, robots in keyed.groupby(["experiment", "repetition"]):
+        experiment, repetition = cast(tuple[str, int], key)
         if last[(experiment, repetition)] < planned[str(experiment)]:
             continue  # an unfinished repetition is left out
         rows.append(_values(label, str(experiment), int(repetition), robots))

@@ -197,7 +197,7 @@ def parked(tasks: Sequence[EvalTask], steps: int) -> dict[str, float]:
         job = task.job(task.develop())
         best = {name: float("inf") for name in total}
         for name in [*total, *reversed(total)]:
-            robot = mujoco_engine.compile_robot(job.urdf, job.settings)
+            robot = mujoco_engine.compile_robot(job.urdf, job.settings)  # type: ignore[attr-defined]
             model = robot.model
             if name == "no contacts":
                 model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT.value

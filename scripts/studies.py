@@ -94,7 +94,7 @@ def final_table(population: pd.DataFrame, configs: dict[str, ExperimentConfig]) 
         p = float("nan")
         if reference is not None:
             other = final.loc[final["experiment"] == reference, "speed"]
-            p = welch_test(group["speed"], other, (str(name), reference)).p
+            p = welch_test(group["speed"].tolist(), other.tolist(), (str(name), reference)).p
         speed = group["speed"]
         rows.append(
             {
@@ -141,7 +141,7 @@ def fronts_figure(final: pd.DataFrame) -> tuple[Figure, pd.DataFrame]:
         front = rows[non_dominated_ranks(points) == 0].sort_values("speed")
         fronts.append(front.assign(experiment=name))
         dots = ax.scatter(rows["speed"], rows["remaining_charge"], s=8, alpha=0.35)
-        colour = dots.get_facecolor()[0][:3]  # the dots are faint, the front is not
+        colour = tuple(np.asarray(dots.get_facecolor())[0, :3])  # faint dots, a strong front
         ax.plot(front["speed"], front["remaining_charge"], "o-", color=colour, markersize=3,
                 linewidth=1.2, label=f"{name} ({len(front)} on the front)")  # fmt: skip
     ax.set_xlabel("speed (cm/s)")
