@@ -170,6 +170,17 @@ def _prepare_experiment(store: Store, config: ExperimentConfig, resume: bool) ->
     if not resume:
         refuse_stored(store, [config])
     differences = _differences(stored.config.science_dict(), wanted)
+    if differences == ["repetitions"] and config.repetitions > stored.config.repetitions:
+        # Repetition r's seed does not depend on how many there are (experiment_seeds), so
+        # more repetitions add runs and change nothing stored.
+        store.extend_experiment(stored.id, config.repetitions)
+        return stored.id
+    if differences == ["repetitions"]:
+        raise ConfigError(
+            "repetitions",
+            f"{config.repetitions} is fewer than the {stored.config.repetitions} of the stored "
+            f"experiment {config.name!r}; a resume may add repetitions, not drop them",
+        )
     if differences:
         raise ConfigError(
             differences[0],

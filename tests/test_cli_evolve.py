@@ -312,3 +312,51 @@ def test_the_live_table_fits_an_80_column_terminal() -> None:
     # Every column, folded where the width runs out, never cut short.
     shown = wide.file.getvalue()  # type: ignore[attr-defined]
     assert "3.25" in shown and "4.0" in shown and "1m05s" in shown and "…" not in shown
+
+
+def more_repetitions(folder: Path, repetitions: int) -> Path:
+    """experiments.toml with the tiny profile's number of repetitions changed."""
+    text = CONFIG.read_text()
+    old = "[profiles.tiny]         # seconds: tests and CI\nrepetitions = 1\n"
+    assert old in text
+    path = folder / "experiments.toml"
+    path.write_text(text.replace(old, old.replace("= 1", f"= {repetitions}")))
+    return path
+
+
+def test_a_resume_may_add_repetitions_as_if_run_at_once(
+    tiny_evolved_copy: Path, tmp_path: Path
+) -> None:
+    two = more_repetitions(tmp_path, 2)
+    args = ["evolve", "--config", str(two), "--profile", "tiny", "--quiet", "--workers", "0"]
+    grown = CliRunner().invoke(cli, [*args, "--db", str(tiny_evolved_copy), "--resume"])
+    assert grown.exit_code == 0, grown.output
+    assert "battery rep 0: already finished" in grown.output
+    with open_store(tiny_evolved_copy, create=False) as store:
+        assert {r.name: r.config.repetitions for r in store.experiments()} == {
+            "baseline": 2,
+            "battery": 2,
+        }
+    fresh = tmp_path / "fresh.db"
+    at_once = CliRunner().invoke(cli, [*args, "--db", str(fresh)])
+    assert at_once.exit_code == 0, at_once.output
+    extended, whole = tables(tiny_evolved_copy), tables(fresh)
+    assert set(extended[0]["repetition"]) == {0, 1}
+    pd.testing.assert_frame_equal(extended[0], whole[0])
+    pd.testing.assert_frame_equal(extended[1], whole[1])
+    assert extended[2] == whole[2]
+
+
+def test_a_resume_may_not_drop_repetitions(tiny_evolved_copy: Path, tmp_path: Path) -> None:
+    two = more_repetitions(tmp_path, 2)
+    base = ["evolve", "--profile", "tiny", "--quiet", "--workers", "0", "--resume"]
+    grown = [*base, "--config", str(two), "--db", str(tiny_evolved_copy)]
+    assert CliRunner().invoke(cli, [*grown, "--experiment", "battery"]).exit_code == 0
+    before = tables(tiny_evolved_copy)
+    code, output = evolve(tiny_evolved_copy, "--experiment", "battery", "--resume")
+    assert code == 2
+    assert "repetitions: 1 is fewer than the 2 of the stored experiment 'battery'" in output
+    assert "Traceback" not in output
+    after = tables(tiny_evolved_copy)
+    pd.testing.assert_frame_equal(before[0], after[0])
+    assert before[2] == after[2]

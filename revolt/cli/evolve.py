@@ -105,6 +105,8 @@ def evolve(
 
     Each generation is committed in one transaction; after a crash, Ctrl-C or SIGTERM, run
     the same command with --resume to continue from the last committed generation.
+    A resume may also raise the config's repetitions: the added ones are those a run
+    with the larger number from the start would have made.
 
     One driver works on a run at a time: a second one is refused, naming the first. A run
     whose driver was killed can be resumed at once on the same machine, and from anywhere

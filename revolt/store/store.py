@@ -134,6 +134,15 @@ class Store:
             ).first()
             return None if model is None else self._record(session, model)
 
+    def extend_experiment(self, experiment_id: int, repetitions: int) -> None:
+        """Record that the experiment now has ``repetitions`` repetitions (more, never fewer)."""
+        with self._writing() as session:
+            model = session.get(ExperimentModel, experiment_id)
+            stored = None if model is None else json.loads(model.config)
+            if model is None or stored is None or repetitions < stored["repetitions"]:
+                raise UsageError(f"experiment {experiment_id} cannot grow to {repetitions}")
+            model.config = json.dumps({**stored, "repetitions": repetitions}, sort_keys=True)
+
     def experiments(self) -> list[ExperimentRecord]:
         """Every stored experiment, by name."""
         with self._reading() as session:
