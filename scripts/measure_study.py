@@ -21,8 +21,10 @@ Tests use the repetition as the unit: between the two measures, the same experim
 repetition r shares its random streams (same seed and experiment name, each experiment
 its own streams), so they are paired (Wilcoxon signed-rank); between the two experiments
 of one measure, repetitions are independent (Mann-Whitney U). Only repetitions finished
-in every database given are used. Writes ``per_repetition.csv``, ``tests.csv`` and
-``study.md`` (both tables in Markdown) under ``--out`` and prints the Markdown.
+in every database given are used; a comparison whose experiment a database lacks is
+listed as not computed (the k = 4 study runs only the baseline). Writes
+``per_repetition.csv``, ``tests.csv`` and ``study.md`` (both tables in Markdown) under
+``--out`` and prints the Markdown.
 """
 
 from __future__ import annotations
@@ -132,6 +134,9 @@ def _paired(
     summary: pd.DataFrame, experiment: str, column: str, a: str, b: str
 ) -> tuple[list[float], list[float]]:
     mine = summary[summary["experiment"] == experiment].set_index(["measure", "repetition"])[column]
+    labels = set(mine.index.get_level_values("measure"))
+    if not {a, b} <= labels:  # a database without this experiment (k = 4 runs only baseline)
+        return [], []
     shared = sorted(set(mine[a].index) & set(mine[b].index))
     return [float(mine[a][r]) for r in shared], [float(mine[b][r]) for r in shared]
 

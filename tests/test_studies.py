@@ -171,6 +171,27 @@ def test_the_measure_study_script_compares_two_databases(
     assert (out / "study.md").read_text().startswith("| measure |")
 
 
+def test_the_measure_study_compares_a_baseline_only_database(
+    tiny_evolved_db: Path, tmp_path: Path
+) -> None:
+    # The survivor study's k = 4 database holds the baseline only.
+    only = tmp_path / "baseline.db"
+    evolve = ["evolve", "--config", REPO / "experiments.toml", "--profile", "tiny"]
+    ran = cli(*evolve, "--quiet", "--experiment", "baseline", "--db", only)
+    assert ran.exit_code == 0, ran.output
+    script, out = REPO / "scripts" / "measure_study.py", tmp_path / "out"
+    dbs = ["--db", f"k2={tiny_evolved_db}", "--db", f"k4={only}"]
+    done = subprocess.run(
+        [sys.executable, str(script), *dbs, "--out", str(out)], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    tests = pd.read_csv(out / "tests.csv").set_index("value")
+    # The same seed and config: the baseline's values are equal, so every difference is 0.
+    assert tests.loc["baseline bodies", "difference"] == 0
+    assert tests.loc["baseline median_speed", "difference"] == 0
+    assert tests.loc["battery median_speed", "test"].startswith("not computed")
+
+
 def test_the_beyond_study_script_tests_what_the_database_holds(
     tiny_evolved_db: Path, tmp_path: Path
 ) -> None:
