@@ -15,7 +15,9 @@ import pytest
 from helpers import cli
 
 from revolt.config import ExperimentConfig, load_config
+from revolt.executors import EvalTask
 from revolt.replay import energy_split
+from revolt.sim import simulate
 from revolt.store import open_store
 
 REPO = Path(__file__).resolve().parents[1]
@@ -190,6 +192,54 @@ def test_the_measure_study_compares_a_baseline_only_database(
     assert tests.loc["baseline bodies", "difference"] == 0
     assert tests.loc["baseline median_speed", "difference"] == 0
     assert tests.loc["battery median_speed", "test"].startswith("not computed")
+
+
+def test_the_transfer_study_simulates_the_final_robots_on_the_other_engine(
+    tiny_evolved_db: Path, tmp_path: Path
+) -> None:
+    script, out = REPO / "scripts" / "transfer_study.py", tmp_path / "out"
+    args = ["--db", str(tiny_evolved_db), "--engine", "mujoco", "--capacity", "0.76"]
+    done = subprocess.run(
+        [sys.executable, str(script), *args, "--out", str(out)], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    summary = pd.read_csv(out / "per_repetition.csv").set_index(["engine", "experiment"])
+    final = _final_valid(tiny_evolved_db)
+    with open_store(tiny_evolved_db, create=False) as store:
+        configs = store.experiment_configs()
+    for name in ("baseline", "battery"):
+        robots = final[final["experiment"] == name]
+        assert summary.loc[("pybullet", name), "median_speed"] == robots["speed"].median()
+        config = configs[name]
+        mujoco = dataclasses.replace(config.simulation, engine="mujoco", capacity=0.76)
+        on_mujoco = dataclasses.replace(config, simulation=mujoco)
+        with open_store(tiny_evolved_db, create=False) as store:
+            genotypes = [store.robot(robot_id).row.genotype_json for robot_id in robots["robot_id"]]
+        speeds = []
+        for genotype in genotypes:
+            task = EvalTask.of(on_mujoco, genotype)
+            measures = simulate(task.job(task.develop()))
+            speeds += [measures.speed] if measures.valid else []
+        assert summary.loc[("mujoco", name), "median_speed"] == pytest.approx(np.median(speeds))
+    tests = pd.read_csv(out / "tests.csv")
+    assert "pybullet vs mujoco (battery)" in set(tests["comparison"])
+    again = subprocess.run(
+        [
+            sys.executable,
+            str(script),
+            "--db",
+            str(tiny_evolved_db),
+            "--engine",
+            "pybullet",
+            "--capacity",
+            "3.47",
+            "--out",
+            str(tmp_path / "same"),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert again.returncode != 0 and "simulated on pybullet already" in again.stderr
 
 
 def test_the_beyond_study_script_tests_what_the_database_holds(
