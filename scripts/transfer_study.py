@@ -3,6 +3,8 @@
     .venv/bin/python scripts/transfer_study.py --db runs/paper-mujoco.db \\
         --engine pybullet --capacity 3.47 --out docs/results/transfer --workers 2
 
+(``--repetitions N``: only the first N repetitions of each experiment.)
+
 Every finished repetition's final population (the members of its last generation, copies
 included) is simulated again on ``--engine`` with the stored config of its experiment,
 only the engine and the battery's capacity changed (each engine's own calibration: 3.47 J
@@ -46,8 +48,11 @@ VALUES = ("median_speed", "charge_share", "ran_dry", "median_balance")
 Population = tuple[str, int, list[Measures], list[str]]
 
 
-def final_populations(db: str) -> tuple[list[Population], dict[str, ExperimentConfig]]:
-    """The members of every finished run's last generation, with the experiments' configs."""
+def final_populations(
+    db: str, repetitions: int | None = None
+) -> tuple[list[Population], dict[str, ExperimentConfig]]:
+    """The members of every finished run's last generation (of the first ``repetitions``
+    repetitions of each experiment, if given), with the experiments' configs."""
     found: list[Population] = []
     configs: dict[str, ExperimentConfig] = {}
     with open_store(db, create=False) as store:
@@ -58,6 +63,8 @@ def final_populations(db: str) -> tuple[list[Population], dict[str, ExperimentCo
                 last = store.last_generation(run.id)
                 if last is None or last[0] < planned:
                     continue  # an unfinished repetition is left out
+                if repetitions is not None and run.repetition >= repetitions:
+                    continue
                 members = last[1]
                 found.append(
                     (
@@ -161,9 +168,10 @@ def main() -> None:
     parser.add_argument("--engine", default="pybullet", help="the engine to simulate on")
     parser.add_argument("--capacity", type=float, required=True, help="its battery (J)")
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--repetitions", type=int, help="only the first N of each experiment")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
-    populations, configs = final_populations(args.db)
+    populations, configs = final_populations(args.db, args.repetitions)
     if not populations:
         raise SystemExit(f"transfer_study: no finished repetition in {args.db}")
     stored = {config.simulation.engine for config in configs.values()}

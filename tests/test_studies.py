@@ -240,6 +240,12 @@ def test_the_transfer_study_simulates_the_final_robots_on_the_other_engine(
         text=True,
     )
     assert again.returncode != 0 and "simulated on pybullet already" in again.stderr
+    none = subprocess.run(
+        [sys.executable, str(script), *args, "--repetitions", "0", "--out", str(tmp_path / "0")],
+        capture_output=True,
+        text=True,
+    )
+    assert none.returncode != 0 and "no finished repetition" in none.stderr
 
 
 def test_the_beyond_study_script_tests_what_the_database_holds(
