@@ -293,3 +293,70 @@ def test_drawings_of_bodies_have_a_title_and_a_key(tiny_evolved_db: Path, name: 
     labels = [text.get_text() for text in key.get_texts()]
     assert labels[:5] == ["core", "brick", "hinge, horizontal", "hinge, vertical", "touch sensor"]
     assert ("line of descent" in labels) == (name == "lineage")
+
+
+def _store_with_a_stopped_run(db_path: Path, fill_run, tiny_config) -> None:  # type: ignore[no-untyped-def]
+    # baseline: repetition 0 finished, repetition 1 stopped after 2 of its generations;
+    # battery: only a stopped repetition.
+    with open_store(db_path, create=True) as store:
+        for name, statuses in (
+            ("baseline", ("finished", "interrupted")),
+            ("battery", ("interrupted",)),
+        ):
+            experiment = store.create_experiment(tiny_config(name), "0.3.0")
+            for repetition, status in enumerate(statuses):
+                run = store.create_run(experiment, repetition, seed=7 + repetition)
+                fill_run(
+                    store,
+                    run,
+                    name,
+                    repetition,
+                    3 if status == "finished" else 2,
+                    4,
+                    seed=repetition,
+                )
+                store.set_run_status(run, status)
+
+
+def test_finished_leaves_out_the_repetitions_that_did_not_finish(  # type: ignore[no-untyped-def]
+    db_path: Path, fill_run, tiny_config
+) -> None:
+    _store_with_a_stopped_run(db_path, fill_run, tiny_config)
+    with open_store(db_path) as store:
+        everything = load_analysis(store, ("baseline",))
+        finished = load_analysis(store, ("baseline",), finished=True)
+    assert set(everything.population["repetition"]) == {0, 1}
+    assert set(finished.population["repetition"]) == {0}
+    assert set(finished.generations["repetition"]) == {0}
+    assert set(finished.robots["repetition"]) == {0}
+    kept = everything.population[everything.population["repetition"] == 0]
+    assert len(finished.population) == len(kept) == 3 * 4
+    summary = CliRunner().invoke(
+        cli,
+        [
+            "analyze",
+            "--db",
+            str(db_path),
+            "--experiment",
+            "baseline",
+            "--finished",
+            "--table",
+            "summary",
+            "--format",
+            "csv",
+        ],
+    )
+    assert summary.exit_code == 0, summary.output
+    assert "generation" in summary.output
+
+
+def test_finished_names_an_experiment_without_a_finished_repetition(  # type: ignore[no-untyped-def]
+    db_path: Path, fill_run, tiny_config
+) -> None:
+    _store_with_a_stopped_run(db_path, fill_run, tiny_config)
+    result = CliRunner().invoke(
+        cli, ["analyze", "--db", str(db_path), "--finished", "--table", "summary"]
+    )
+    assert result.exit_code != 0
+    assert "experiment battery has no finished repetition" in result.output
+    assert "Traceback" not in result.output

@@ -98,6 +98,11 @@ _TABLE_KINDS = {"csv": "csv", "json": "json", "md": "md", "rich": "txt"}
 )
 @click.option("--generation", type=int, default=None, help="Instead of the final generation.")
 @click.option(
+    "--finished",
+    is_flag=True,
+    help="Only repetitions whose run finished (not one still running or stopped part-way).",
+)
+@click.option(
     "--battery-experiment",
     "battery",
     metavar="NAME",
@@ -141,6 +146,7 @@ def analyze(
     joints: int | None,
     min_joints: int | None,
     generation: int | None,
+    finished: bool,
     battery: str | None,
     max_bodies: int,
     copies: bool,
@@ -182,7 +188,7 @@ def analyze(
         video_settings = VideoSettings(seconds=video_seconds)
     outputs = outputs_for(db, force)
     with flags_for({"experiment": "--experiment"}), open_db(db, db_timeout) as store:
-        data = load_analysis(store, tuple(experiments))
+        data = load_analysis(store, tuple(experiments), finished)
         speed_line = resolve_threshold(threshold, data, generation, battery)
         start, unit = speed_line.start, speed_line.unit
         figure_options = FigureOptions(
