@@ -55,17 +55,13 @@ SEED = 0
 def summarise(label: str, db: Path) -> pd.DataFrame:
     """One row per experiment and finished repetition of ``db``: the study's values."""
     with open_store(db, create=False) as store:
-        data = load_analysis(store)
-        last = data.generations.groupby(["experiment", "repetition"])["generation"].max()
+        data = load_analysis(store, finished=True)  # an unfinished repetition is left out
         final = final_generation(data)
         valid = final[valid_mask(final)]
         keyed = identities(data, valid)
-        planned = {name: c.evolution.generations for name, c in data.configs.items()}
     rows = []
     for key, robots in keyed.groupby(["experiment", "repetition"]):
         experiment, repetition = cast(tuple[str, int], key)
-        if last[(experiment, repetition)] < planned[str(experiment)]:
-            continue  # an unfinished repetition is left out
         rows.append(_values(label, str(experiment), int(repetition), robots))
     return pd.DataFrame(rows)
 

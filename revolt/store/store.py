@@ -138,8 +138,8 @@ class Store:
         """Record that the experiment now has ``repetitions`` repetitions (more, never fewer)."""
         with self._writing() as session:
             model = session.get(ExperimentModel, experiment_id)
-            stored = None if model is None else json.loads(model.config)
-            if model is None or stored is None or repetitions < stored["repetitions"]:
+            stored = {} if model is None else json.loads(model.config)
+            if model is None or repetitions < stored["repetitions"]:
                 raise UsageError(f"experiment {experiment_id} cannot grow to {repetitions}")
             model.config = json.dumps({**stored, "repetitions": repetitions}, sort_keys=True)
 
