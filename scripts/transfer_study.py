@@ -58,12 +58,12 @@ def final_populations(
     with open_store(db, create=False) as store:
         for experiment in store.experiments():
             configs[experiment.name] = experiment.config
-            planned = experiment.config.evolution.generations
             for run in store.runs(experiment.id):
-                last = store.last_generation(run.id)
-                if last is None or last[0] < planned:
-                    continue  # an unfinished repetition is left out
-                if repetitions is not None and run.repetition >= repetitions:
+                # an unfinished repetition is left out, as by `revolt analyze --finished`
+                wanted = repetitions is None or run.repetition < repetitions
+                done = run.status == "finished"
+                last = store.last_generation(run.id) if done and wanted else None
+                if last is None:
                     continue
                 members = last[1]
                 found.append(
