@@ -8,13 +8,15 @@ BIN := $(VENV)/bin
 RUN_STAMP := $(VENV)/.installed-run
 STAMP := $(VENV)/.installed
 TEST_EXTRAS := dev,ray,parquet,postgres,mujoco
+# The documentation site needs the docs extra beside everything the API pages import.
+DOCS_STAMP := $(VENV)/.installed-docs
 # Exact versions of every dependency: bit-identical replays and the golden file depend on them.
 # Pins of packages an install does not ask for (an extra left out) install nothing.
 LOCK := constraints.txt
 DB ?= results.db
 OUT ?= figures
 
-.PHONY: install install-run test lint run bench clean lock
+.PHONY: install install-run test lint docs run bench clean lock
 
 $(VENV)/bin/python:
 	$(PY) -m venv $(VENV)
@@ -34,10 +36,14 @@ lock:
 	rm -rf .venv-lock
 	$(PY) -m venv .venv-lock
 	.venv-lock/bin/pip install --upgrade pip >/dev/null
-	.venv-lock/bin/pip install -q -e '.[$(TEST_EXTRAS)]'
+	.venv-lock/bin/pip install -q -e '.[$(TEST_EXTRAS),docs]'
 	{ sed -n '1,2p' $(LOCK); .venv-lock/bin/pip freeze --exclude-editable | grep -v '^-e'; } > $(LOCK).new
 	mv $(LOCK).new $(LOCK)
 	rm -rf .venv-lock
+
+$(DOCS_STAMP): $(STAMP)
+	$(BIN)/pip install -q -c $(LOCK) -e '.[$(TEST_EXTRAS),docs]'
+	touch $(DOCS_STAMP)
 
 install: $(STAMP)
 
@@ -49,9 +55,13 @@ test: $(STAMP)
 	$(BIN)/pytest -q -n 2 --dist loadfile
 
 lint: $(STAMP)
-	$(BIN)/ruff check revolt tests scripts
-	$(BIN)/ruff format --check revolt tests scripts
+	$(BIN)/ruff check revolt tests scripts docs
+	$(BIN)/ruff format --check revolt tests scripts docs
 	$(BIN)/mypy
+
+# The site, from scratch (-E), every warning an error (-W), into docs/_build/html.
+docs: $(DOCS_STAMP)
+	$(BIN)/sphinx-build -E -W --keep-going -q -b html docs docs/_build/html
 
 run: $(RUN_STAMP)
 	$(BIN)/revolt evolve --config experiments.toml --profile quick --db $(DB) --resume
@@ -65,4 +75,4 @@ bench: $(STAMP)
 	$(BIN)/python scripts/bench.py $(BENCH_ARGS)
 
 clean:
-	rm -rf $(VENV) .venv-lock .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) .venv-lock .pytest_cache .mypy_cache .ruff_cache docs/_build

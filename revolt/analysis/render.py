@@ -194,7 +194,7 @@ def _md_rows(table_frame: pd.DataFrame, title: str) -> list[str]:
 
 
 def to_html(table: Table) -> str:
-    """``table`` as an HTML fragment: captioned ``<table>``s, then its tests and notes."""
+    """``table`` as an HTML fragment: captioned ``<table>`` elements, then its tests and notes."""
     lines, after = _html_rows(table.frame, table.title)
     if table.repetitions is not None:
         more, legend = _html_rows(table.repetitions, REPETITIONS_TITLE)
