@@ -54,7 +54,7 @@ install-run: $(RUN_STAMP)
 test: $(STAMP)
 	$(BIN)/pytest -q -n 2 --dist loadfile
 
-lint: $(STAMP)
+lint: $(DOCS_STAMP)
 	$(BIN)/ruff check revolt tests scripts docs
 	$(BIN)/ruff format --check revolt tests scripts docs
 	$(BIN)/mypy

@@ -9,7 +9,7 @@ out of any sensible range: each probe goes through :meth:`ExperimentConfig.from_
 the path a config file takes, and its one-line error is the table's entry. A field's
 ``metadata`` may add ``doc`` and ``unit``; without them the unit is read off the range.
 
-``.. config-keys::`` in a page renders the tables (:func:`setup` registers it).
+The directive ``config-keys`` renders the tables in a page (:func:`setup` registers it).
 """
 
 from __future__ import annotations
@@ -17,22 +17,21 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import sys
 import types
 import typing
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any
-
-from docutils import nodes
-from docutils.statemachine import StringList
-from sphinx.application import Sphinx
-from sphinx.util.docutils import SphinxDirective
+from typing import TYPE_CHECKING, Any
 
 from revolt.config import ExperimentConfig
 from revolt.errors import ConfigError
 from revolt.legacy import ADDED
 from revolt.sim import registry
 from revolt.typecheck import field_hints
+
+if TYPE_CHECKING:
+    from sphinx.application import Sphinx
 
 #: The fields of an experiment that are not keys of a table (the table's own name).
 _NOT_KEYS = ("name",)
@@ -95,9 +94,8 @@ def keys(table: str, cls: type[Any]) -> list[Key]:
         added = legacy.get((table, name))
         before = f"{_shown(added.before)} (before {added.since})" if added else ""
         shown = _shown(defaults[name]) if name in defaults else ""
-        out.append(
-            Key(table, name, _type_name(hint), shown, unit, allowed, str(meta.get("doc", "")), before)
-        )
+        doc = str(meta.get("doc", ""))
+        out.append(Key(table, name, _type_name(hint), shown, unit, allowed, doc, before))
     return out
 
 
@@ -227,58 +225,65 @@ def _shown(value: Any) -> str:
 
 # --- the directive ---------------------------------------------------------------------
 
-
-def _escaped(text: str) -> str:
-    return text.replace("\\", "\\\\").replace("*", r"\*").replace("`", r"\`")
-
-
-def _literal(text: str) -> str:
-    return f"``{text}``" if text else ""
-
-
-def _rst(table: str, cls: type[Any] | None, found: list[Key]) -> list[str]:
-    where = f"``[protocol.{table}]``" if table else "``[protocol]``"
-    title = f"[{table}]" if table else "Beside the sections"
-    lines = [title, "-" * len(title), ""]
-    if cls is None:
-        lines.append(f"Written in {where}, ``[experiments.NAME]`` or ``[profiles.NAME]``.")
-    else:
-        owner = f"{cls.__module__}.{cls.__qualname__}"
-        lines.append(
-            f"Written in {where}, or the same table under ``[experiments.NAME]`` or "
-            f"``[profiles.NAME]``; the settings class is :class:`{owner}`, whose text "
-            "explains each key."
-        )
-    lines += ["", ".. list-table::", "   :header-rows: 1", "   :widths: 18 12 12 8 30 20", ""]
-    lines += [f"   * - {head}" if i == 0 else f"     - {head}" for i, head in enumerate(_HEAD)]
-    for key in found:
-        cells = [
-            f"``{key.key}``" + (f": {key.doc}" if key.doc else ""),
-            key.type,
-            _literal(key.default),
-            key.unit,
-            _escaped(key.allowed) or ("true or false" if key.type == "boolean" else "any"),
-            _literal(key.legacy),
-        ]
-        lines += [f"   * - {c}" if i == 0 else f"     - {c}" for i, c in enumerate(cells)]
-    return [*lines, ""]
-
-
 _HEAD = ("key", "type", "default", "unit", "allowed", "missing from an old stored config")
 
 
-class ConfigKeys(SphinxDirective):
-    """``.. config-keys::``: a table per section of every key a config may give."""
+def markdown(table: str, cls: type[Any] | None, found: list[Key]) -> list[str]:
+    """One section's table, in the Markdown of the site's pages."""
+    where = f"`[protocol.{table}]`" if table else "`[protocol]`"
+    if cls is None:
+        lines = ["## Beside the sections", ""]
+        lines.append(f"Written in {where}, `[experiments.NAME]` or `[profiles.NAME]`.")
+    else:
+        owner = public_name(cls)
+        lines = [f"## `[{table}]`", ""]
+        lines.append(
+            f"Written in {where}, or the same table under `[experiments.NAME]` or "
+            f"`[profiles.NAME]`. The settings class {{py:class}}`{owner}` explains each key."
+        )
+    lines += ["", _row(_HEAD), _row(("---",) * len(_HEAD))]
+    for key in found:
+        allowed = key.allowed or ("true or false" if key.type == "boolean" else "any")
+        doc = f": {key.doc}" if key.doc else ""
+        name = f"`{key.key}`{doc}"
+        lines.append(
+            _row((name, key.type, _code(key.default), key.unit, allowed, _code(key.legacy)))
+        )
+    return [*lines, ""]
 
-    def run(self) -> list[nodes.Node]:
-        lines: list[str] = []
-        for table, cls, found in everything():
-            lines += _rst(table, cls, found)
-        container = nodes.section()
-        self.state.nested_parse(StringList(lines, source="config-keys"), 0, container)
-        return list(container.children)
+
+def public_name(cls: type[Any]) -> str:
+    """The name the API pages document ``cls`` under: the outermost package exporting it."""
+    parts = cls.__module__.split(".")
+    for end in range(1, len(parts) + 1):
+        module = sys.modules.get(".".join(parts[:end]))
+        if module is not None and cls.__name__ in getattr(module, "__all__", ()):
+            return f"{module.__name__}.{cls.__name__}"
+    return f"{cls.__module__}.{cls.__qualname__}"
+
+
+def _code(text: str) -> str:
+    return f"`{text}`" if text else ""
+
+
+def _row(cells: tuple[str, ...]) -> str:
+    # A table cell is one line of Markdown: its bars and stars are text.
+    escaped = (c.replace("|", "\\|").replace("*", "\\*") for c in cells)
+    return "| " + " | ".join(escaped) + " |"
 
 
 def setup(app: Sphinx) -> dict[str, Any]:
+    """Register ``config-keys``: a table per section of every key a config may give."""
+    # Imported here: the tests read the tables without Sphinx installed.
+    from docutils import nodes
+    from sphinx.util.docutils import SphinxDirective
+
+    class ConfigKeys(SphinxDirective):
+        def run(self) -> list[nodes.Node]:
+            lines: list[str] = []
+            for table, cls, found in everything():
+                lines += markdown(table, cls, found)
+            return self.parse_text_to_nodes("\n".join(lines), allow_section_headings=True)
+
     app.add_directive("config-keys", ConfigKeys)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
