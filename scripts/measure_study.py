@@ -158,7 +158,8 @@ def rank_columns(result: RankTest) -> dict[str, object]:
     return {
         "p": result.p,
         "least_p": result.smallest_p,
-        "a12": result.a12,
+        "effect": result.effect,
+        "effect_name": result.effect_name,
         "difference": result.difference,
         "ci_low": low,
         "ci_high": high,

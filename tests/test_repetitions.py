@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -19,7 +20,16 @@ from click.testing import CliRunner
 from scipy import stats
 
 from revolt.analysis import TableOptions, load_analysis, make_table, render_text
-from revolt.analysis.stats import RESAMPLES, a12_effect, rank_test
+from revolt.analysis.stats import (
+    RESAMPLES,
+    RankTest,
+    a12_effect,
+    holm,
+    moved_pairs,
+    rank_biserial,
+    rank_test,
+    verdict,
+)
 from revolt.body import descriptors
 from revolt.cli import cli
 from revolt.config import ExperimentConfig
@@ -165,8 +175,8 @@ def test_joints_table_counts_distinct_robots_and_tests_the_repetitions(
     assert test.test == "Wilcoxon signed-rank" and test.method == "exact"
     assert test.statistic == expected.statistic and test.p == pytest.approx(expected.pvalue)
     assert test.p == pytest.approx(0.25) == test.smallest_p  # 3 pairs, all one way
-    # Every baseline repetition beats every battery repetition.
-    assert test.a12 == 1.0
+    # Every baseline repetition beats its battery pair: the paired effect is all one way.
+    assert (test.effect_name, test.effect, test.moved) == ("rank-biserial r", 1.0, (3, 0, 0))
     assert test.difference == pytest.approx(np.mean(np.subtract(baseline, battery)))
     bootstrap = stats.bootstrap(
         (np.subtract(baseline, battery),),
@@ -238,7 +248,7 @@ def test_tied_repetitions_get_the_exact_permutation_p() -> None:
         extreme += abs(_hand_u(x, y) - 4.5) >= observed - 1e-12
     assert result.p == pytest.approx(extreme / len(splits))
     assert result.statistic == _hand_u(tuple(a), tuple(b))
-    assert result.a12 == pytest.approx(_hand_a12(a, b))
+    assert result.effect == pytest.approx(_hand_a12(a, b)) and result.effect_name == "A12"
 
 
 def test_one_repetition_each_gives_p_1_and_no_interval() -> None:
@@ -271,6 +281,19 @@ def test_cli_prints_both_tests_and_takes_a_quantile_threshold(clones_db: Path) -
     assert sum(row["robots"] for row in document["rows"]) == len(fast)
     assert document["repetition_test"]["rep_seed"] == 5
     assert document["welch"]["label"].startswith("The paper's robot-level")
+
+
+def test_cli_findings_print_the_holm_adjusted_p_beside_the_raw_p(clones_db: Path) -> None:
+    result = CliRunner().invoke(
+        cli, ["analyze", "--db", str(clones_db), "--table", "findings", "--format", "json"]
+    )
+    assert result.exit_code == 0, result.output
+    rows = json.loads(result.output)["rows"]
+    raw = [row["p"] for row in rows]
+    assert [row["p_holm"] for row in rows] == pytest.approx(_hand_holm(raw))
+    assert all(row["verdict"] for row in rows)
+    text = CliRunner().invoke(cli, ["analyze", "--db", str(clones_db), "--table", "findings"])
+    assert text.exit_code == 0 and "p_holm" in text.output and "verdict" in text.output
 
 
 def test_paper_threshold_scales_by_the_battery_median(clones_db: Path) -> None:
@@ -385,7 +408,10 @@ def test_findings_table_tests_each_finding_on_the_repetitions(clones_db: Path) -
     # Differences in bodies -1, -1, +1: every sign flip of three equal ranks gives p = 1.
     bodies = rows.loc["bodies"]
     assert bodies["method"] == "exact permutation (ties)" and bodies["p"] == 1.0
-    assert bodies["a12"] == pytest.approx(_hand_a12([1, 1, 2], [2, 2, 1]))
+    # Paired, so the effect is the rank-biserial r: one rank up, two of the same size down.
+    assert bodies["effect"] == pytest.approx((2 - 4) / 6)
+    assert rows["p_holm"].tolist() == pytest.approx(_hand_holm(rows["p"].tolist()))
+    assert bodies["verdict"].startswith("cannot tell: 3 pairs cannot give p below 0.25")
     assert any("clones dominate" in note for note in table.notes)
     text = render_text(table, "md")
     assert "difference [95% CI]" in text and "NaN" not in text
@@ -394,7 +420,7 @@ def test_findings_table_tests_each_finding_on_the_repetitions(clones_db: Path) -
 
 def test_one_repetition_against_one_with_a_tie_gives_p_1() -> None:
     result = rank_test([1.0], [1.0], paired=False, seed=0)
-    assert (result.p, result.a12, result.ci) == (1.0, 0.5, None)
+    assert (result.p, result.effect, result.ci) == (1.0, 0.5, None)
 
 
 @pytest.mark.parametrize("width", [80, 200])
@@ -417,3 +443,77 @@ def test_a_terminal_shows_every_number_whole(clones_db: Path, width: int) -> Non
         assert f"{value:.4g}" in text
     # The narrow terminal gets one line per row, the wide one a table.
     assert ("- finding: speed;" in text) == (width == 80)
+
+
+def _hand_holm(p: list[float]) -> list[float]:
+    """Holm's step-down adjustment written out: the i-th smallest p times (m - i), kept
+    non-decreasing and at most 1."""
+    order = sorted(range(len(p)), key=lambda i: p[i])
+    adjusted, running = [0.0] * len(p), 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(p) - rank) * p[i]))
+        adjusted[i] = running
+    return adjusted
+
+
+def test_holm_adjusts_a_family_and_leaves_a_missing_test_out() -> None:
+    p = [0.01, 0.04, 0.03, 0.2, 0.004]
+    assert holm(p) == pytest.approx(_hand_holm(p))
+    # A test not computed is not part of the family: the others are adjusted over four.
+    with_gap = holm([0.01, math.nan, 0.04, 0.03, 0.2])
+    assert math.isnan(with_gap[1])
+    assert [with_gap[i] for i in (0, 2, 3, 4)] == pytest.approx(_hand_holm([0.01, 0.04, 0.03, 0.2]))
+
+
+def test_ten_against_ten_with_ties_is_enumerated_exactly() -> None:
+    a = [1.0, 2.0, 2.0, 3.0, 4.0, 5.0, 5.0, 6.0, 7.0, 8.0]
+    b = [2.0, 3.0, 3.0, 4.0, 6.0, 6.0, 7.0, 8.0, 9.0, 9.0]
+    result = rank_test(a, b, paired=False, seed=0)
+    assert result.method == "exact permutation (ties)"
+    pooled = np.array(a + b)
+    ranks = stats.rankdata(pooled)
+    splits = np.array(list(itertools.combinations(range(20), 10)))
+    assert len(splits) == 184_756
+    u = ranks[splits].sum(axis=1) - 10 * 11 / 2
+    observed = ranks[:10].sum() - 10 * 11 / 2
+    extreme = np.abs(u - 50) >= abs(observed - 50) - 1e-9
+    assert result.p == pytest.approx(extreme.sum() / len(splits))
+    assert result.smallest_p == pytest.approx(2 / 184_756)
+
+
+def test_rank_biserial_counts_signed_ranks_and_ignores_equal_pairs() -> None:
+    a, b = [5.0, 3.0, 4.0, 2.0, 7.0], [1.0, 3.0, 6.0, 1.0, 4.0]
+    # Differences 4, 0, -2, 1, 3: ranks of 4, 2, 1, 3 are 4, 2, 1, 3; up 4 + 1 + 3, down 2.
+    assert rank_biserial(a, b) == pytest.approx((8 - 2) / 10)
+    assert rank_biserial(b, a) == pytest.approx(-(8 - 2) / 10)
+    assert moved_pairs(a, b) == (3, 1, 1)
+    assert rank_biserial([1.0, 2.0], [1.0, 2.0]) == 0.0
+
+
+def _test(p: float, smallest: float, ci: tuple[float, float] | None) -> RankTest:
+    return RankTest(
+        test="Mann-Whitney U",
+        paired=False,
+        statistic=0.0,
+        p=p,
+        method="exact",
+        effect=0.5,
+        effect_name="A12",
+        difference=0.1,
+        ci=ci,
+        n=(10, 10),
+        smallest_p=smallest,
+        seed=0,
+    )
+
+
+def test_verdicts_follow_the_corrected_p_and_the_floor() -> None:
+    assert verdict(_test(0.001, 1e-5, (0.2, 0.9)), 0.01) == "holds"
+    floor = _test(1e-5, 1e-5, (0.2, 0.9))
+    assert verdict(floor, 7e-5) == "holds, at the least p these repetitions can give"
+    # Significant alone, not after its family's correction.
+    weak = verdict(_test(0.03, 1e-5, (-0.1, 0.4)), 0.09)
+    assert weak == "no evidence of a difference (CI of the difference [-0.1, 0.4])"
+    # 2 against 4 repetitions can never reach 0.05: no claim either way.
+    small = RankTest(**{**_test(0.13, 2 / 15, None).__dict__, "n": (2, 4)})
+    assert verdict(small, 0.13) == "cannot tell: 2 and 4 repetitions cannot give p below 0.133"

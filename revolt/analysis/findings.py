@@ -21,7 +21,7 @@ from revolt.analysis.repetitions import (
     identities,
     pairing,
 )
-from revolt.analysis.stats import welch_test
+from revolt.analysis.stats import ALPHA, RankTest, holm, verdict, welch_test
 from revolt.analysis.table_base import Table, TableOptions, threshold_text
 from revolt.analysis.terrain import objective_title
 from revolt.measures import valid_mask
@@ -85,23 +85,33 @@ def findings_table(data: AnalysisData, options: TableOptions) -> Table:
     summary = per_repetition_findings(keyed, options.threshold)
     paired = pairing(data, pair)
     rows = []
+    tests: list[RankTest | None] = []
     said: dict[str, None] = {}  # what the tests could not give (no CI from one repetition)
     findings = _labelled(data, options)
     for column, what, measure in findings:
         comparison = compare_repetitions(summary, column, pair, paired, options.seed, what=what)
         rows.append(_finding_row(column, summary, comparison, keyed, measure))
+        tests.append(comparison.test)
         said.update(dict.fromkeys(comparison.test.notes if comparison.test else ()))
-    frame = pd.DataFrame(rows)
+    frame = _with_verdicts(pd.DataFrame(rows), tests)
     a, b = pair
     test = "Wilcoxon signed-rank" if paired[0] else "Mann-Whitney U"
+    effect = (
+        f"effect: the matched-pairs rank-biserial r of {a} over {b} (1: every pair higher "
+        f"in {a}, -1: every pair lower)"
+        if paired[0]
+        else f"effect: A12, the chance that a repetition of {a} has the higher value"
+    )
     legend = (
         "Findings, per repetition of its valid final robots: "
         + "; ".join(f"{column}: {what}" for column, what, _ in findings),
         f"{a}, {b}: the value of each repetition; p: {test} on those values, {paired[1]}, "
-        f"computed as the method says; least_p: the smallest p so few repetitions can give; "
-        f"a12: the chance that a repetition of {a} has the higher value; difference: {a} - "
-        f"{b}, the mean over repetitions, with its 95% bootstrap CI (seed {options.seed}); "
-        "welch_p: the paper's robot-level Welch test on the robots' measure",
+        f"computed as the method says; p_holm: p adjusted by Holm's method over the "
+        f"table's {len(findings)} findings (one family); least_p: the smallest p so few "
+        f"repetitions can give; {effect}; difference: {a} - {b}, the mean over repetitions, "
+        f"with its 95% bootstrap CI (seed {options.seed}); verdict: a finding holds when "
+        f"p_holm < {ALPHA}; welch_p: the paper's robot-level Welch test on the robots' "
+        "measure, uncorrected and not a test of repetitions",
         f"Threshold: {threshold_text(options)}",
     )
     warning = clone_warning(keyed, pair)
@@ -124,7 +134,7 @@ def _finding_row(
     test = comparison.test
     if test is None:
         row["method"] = f"not computed: {comparison.missing}"
-        row.update(dict.fromkeys(("p", "least_p", "a12", "difference"), math.nan))
+        row.update(dict.fromkeys(("p", "least_p", "effect", "difference"), math.nan))
         row.update(dict.fromkeys(("ci_low", "ci_high"), math.nan))
     else:
         row["method"] = test.method
@@ -132,13 +142,30 @@ def _finding_row(
         row.update(
             p=test.p,
             least_p=test.smallest_p,
-            a12=test.a12,
+            effect=test.effect,
             difference=test.difference,
             ci_low=low,
             ci_high=high,
         )
     row["welch_p"] = _welch_p(keyed, comparison.pair, measure)
     return row
+
+
+def _with_verdicts(frame: pd.DataFrame, tests: list[RankTest | None]) -> pd.DataFrame:
+    """``frame`` with each finding's Holm-adjusted p (the table is one family) beside its
+    p, and its verdict after the correction."""
+    adjusted = holm(frame["p"].tolist())
+    verdicts = [
+        "not computed" if test is None else verdict(test, p)
+        for test, p in zip(tests, adjusted, strict=True)
+    ]
+    columns = list(frame.columns)
+    frame = frame.assign(p_holm=adjusted, verdict=verdicts)
+    at = columns.index("p") + 1
+    columns[at:at] = ["p_holm"]
+    columns.insert(columns.index("welch_p"), "verdict")
+    frame = frame[columns]
+    return frame
 
 
 def _welch_p(keyed: pd.DataFrame, pair: tuple[str, str], measure: str | None) -> float:

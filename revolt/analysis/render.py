@@ -13,7 +13,7 @@ from rich.console import Console
 from rich.table import Table as RichTable
 
 from revolt.analysis.repetitions import RepetitionComparison
-from revolt.analysis.stats import CONFIDENCE, RESAMPLES, WelchResult
+from revolt.analysis.stats import CONFIDENCE, RESAMPLES, RankTest, WelchResult, verdict
 from revolt.analysis.tables import Table, comparison_fields
 from revolt.errors import UsageError
 
@@ -54,14 +54,27 @@ def comparison_line(comparison: RepetitionComparison) -> str:
     line = (
         f"{head}: {test.test} {symbol} = {test.statistic:.4g}, p = {test.p:.3g} "
         f"({test.method}; the least p {count} can give is {test.smallest_p:.3g}); "
-        f"A12 = {test.a12:.3g} ({a} over {b}); {a} - {b} = {test.difference:.4g}"
+        f"{effect_text(test, a, b)}; {a} - {b} = {test.difference:.4g}"
     )
+    # The table's one repetition-level test is a family of one: Holm leaves its p as it is.
+    said = f"verdict: {verdict(test, test.p)}"
     if test.ci is None:
-        return f"{line} ({'; '.join(test.notes)})"
+        return f"{line} ({'; '.join(test.notes)}); {said}"
     low, high = test.ci
     return (
         f"{line}, {CONFIDENCE:.0%} bootstrap CI [{low:.4g}, {high:.4g}] over repetitions "
-        f"({RESAMPLES} resamples, seed {test.seed})"
+        f"({RESAMPLES} resamples, seed {test.seed}); {said}"
+    )
+
+
+def effect_text(test: RankTest, a: str, b: str) -> str:
+    """The effect size in words, read ``a`` against ``b`` as every table reads it."""
+    if test.moved is None:
+        return f"A12 = {test.effect:.3g} (the chance a repetition of {a} is the higher)"
+    up, down, same = test.moved
+    return (
+        f"rank-biserial r = {test.effect:.3g} ({a} higher in {up} pairs, lower in {down}, "
+        f"equal in {same})"
     )
 
 

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from scipy import stats as scipy_stats
+from statsmodels.stats.multitest import multipletests
 
 
 def quartile_summary(frame: pd.DataFrame, value: str, by: Sequence[str]) -> pd.DataFrame:
@@ -66,22 +67,29 @@ def welch_test(a: Sequence[float], b: Sequence[float], names: tuple[str, str]) -
 
 # --- Statistics whose unit is the repetition ----------------------------------------------
 
-#: Rearrangements a permutation test enumerates in full; beyond this it draws RESAMPLES.
-EXHAUSTIVE = 20_000
+#: Rearrangements a permutation test enumerates in full (10 against 10 repetitions are
+#: 184,756 splits, 10 pairs 1,024 sign patterns); beyond this it draws RESAMPLES.
+EXHAUSTIVE = 1_000_000
 RESAMPLES = 9_999
 CONFIDENCE = 0.95
+#: The level a family's Holm-adjusted p must be under for a finding to hold.
+ALPHA = 0.05
 
 
 @dataclass(frozen=True)
 class RankTest:
     """A rank test between two experiments' per-repetition values, with effect and CI.
 
-    ``a12`` is the Vargha-Delaney A: the chance that a repetition of the first experiment
-    beats one of the second (ties count half). ``difference`` is the first minus the second,
-    as the mean over repetitions (paired: the mean of the paired differences), and ``ci``
-    its percentile bootstrap interval over repetitions (None when a group has fewer than
-    two repetitions; ``notes`` then says so). ``smallest_p`` is the least p the test can
-    reach with these numbers of repetitions, whatever the data.
+    Every figure reads the first group against the second. ``effect`` is ``effect_name``:
+    for independent repetitions the Vargha-Delaney A12, the chance that a repetition of the
+    first group has the higher value than one of the second (ties count half; 0.5 is no
+    effect); for paired repetitions the matched-pairs rank-biserial correlation, from -1
+    (every pair lower in the first) to 1 (every pair higher), with ``moved`` the pairs
+    whose first value is higher, lower and equal. ``difference`` is the first minus the
+    second, as the mean over repetitions (paired: the mean of the paired differences), and
+    ``ci`` its percentile bootstrap interval over repetitions (None when a group has fewer
+    than two repetitions; ``notes`` then says so). ``smallest_p`` is the least p the test
+    can reach with these numbers of repetitions, whatever the data.
     """
 
     test: str
@@ -89,19 +97,49 @@ class RankTest:
     statistic: float
     p: float
     method: str
-    a12: float
+    effect: float
+    effect_name: str
     difference: float
     ci: tuple[float, float] | None
     n: tuple[int, int]
     smallest_p: float
     seed: int
     notes: tuple[str, ...] = ()
+    moved: tuple[int, int, int] | None = None
+
+
+A12 = "A12"
+RANK_BISERIAL = "rank-biserial r"
 
 
 def a12_effect(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
     """Vargha-Delaney A12 of ``a`` over ``b``, from the Mann-Whitney U of ``a``."""
     u = scipy_stats.mannwhitneyu(a, b, method="asymptotic").statistic
     return float(u) / (len(a) * len(b))
+
+
+def rank_biserial(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
+    """The matched-pairs rank-biserial correlation of ``a`` over ``b`` (pairs a[i], b[i]).
+
+    The signed-rank sums of the non-zero differences (tied magnitudes share their mean
+    rank), ``(T+ - T-) / (T+ + T-)``: 1 when every pair that moves moves up, 0 when no
+    pair moves or ups and downs balance.
+    """
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    d = d[d != 0]
+    if not len(d):
+        return 0.0
+    ranks = scipy_stats.rankdata(np.abs(d))
+    up, down = float(ranks[d > 0].sum()), float(ranks[d < 0].sum())
+    return (up - down) / (up + down)
+
+
+def moved_pairs(
+    a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray
+) -> tuple[int, int, int]:
+    """How many pairs have the first value higher, lower and equal."""
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    return int((d > 0).sum()), int((d < 0).sum()), int((d == 0).sum())
 
 
 def rank_test(a: Sequence[float], b: Sequence[float], *, paired: bool, seed: int) -> RankTest:
@@ -122,9 +160,11 @@ def rank_test(a: Sequence[float], b: Sequence[float], *, paired: bool, seed: int
     if paired:
         name, (statistic, p, method) = "Wilcoxon signed-rank", _wilcoxon(x, y, rng)
         smallest = 2.0 / 2.0 ** len(x)
+        effect, effect_name, moved = rank_biserial(x, y), RANK_BISERIAL, moved_pairs(x, y)
     else:
         name, (statistic, p, method) = "Mann-Whitney U", _mann_whitney(x, y, rng)
         smallest = 2.0 / math.comb(len(x) + len(y), len(x))
+        effect, effect_name, moved = a12_effect(x, y), A12, None
     difference, ci, notes = _bootstrap(x, y, paired, rng)
     return RankTest(
         test=name,
@@ -132,14 +172,52 @@ def rank_test(a: Sequence[float], b: Sequence[float], *, paired: bool, seed: int
         statistic=statistic,
         p=p,
         method=method,
-        a12=a12_effect(x, y),
+        effect=effect,
+        effect_name=effect_name,
         difference=difference,
         ci=ci,
         n=(len(x), len(y)),
         smallest_p=min(1.0, smallest),
         seed=seed,
         notes=notes,
+        moved=moved,
     )
+
+
+def holm(p: Sequence[float]) -> list[float]:
+    """Holm-adjusted p of one family of tests (statsmodels); a NaN (a test not computed)
+    stays NaN and does not count in the family."""
+    values = np.asarray(p, dtype=float)
+    adjusted = np.full(len(values), math.nan)
+    present = ~np.isnan(values)
+    if present.any():
+        adjusted[present] = multipletests(values[present], alpha=ALPHA, method="holm")[1]
+    return [float(v) for v in adjusted]
+
+
+def verdict(test: RankTest, p_holm: float) -> str:
+    """What a test in its family supports, in words.
+
+    A test whose least possible p is above :data:`ALPHA` supports no claim either way; a
+    finding holds when its Holm-adjusted p is below it (said to rest on the floor when the
+    raw p is the least these repetitions can give); otherwise there is no evidence of a
+    difference, and the CI of the difference says how large one could be.
+    """
+    if test.smallest_p > ALPHA:
+        return f"cannot tell: {_counted(test)} cannot give p below {test.smallest_p:.3g}"
+    if p_holm < ALPHA:
+        floor = math.isclose(test.p, test.smallest_p, rel_tol=1e-9)
+        return "holds, at the least p these repetitions can give" if floor else "holds"
+    if test.ci is None:
+        return "no evidence of a difference"
+    low, high = test.ci
+    return f"no evidence of a difference (CI of the difference [{low:.3g}, {high:.3g}])"
+
+
+def _counted(test: RankTest) -> str:
+    if test.paired:
+        return f"{test.n[0]} pairs"
+    return f"{test.n[0]} and {test.n[1]} repetitions"
 
 
 def _permutation(count: int, rng: np.random.Generator) -> tuple[Any, str]:
