@@ -31,7 +31,8 @@ $(STAMP): pyproject.toml $(LOCK) | $(VENV)/bin/python
 	touch $(STAMP) $(RUN_STAMP)
 
 # Refresh the lock: the newest versions pyproject.toml allows, installed into a scratch
-# environment and written to $(LOCK). Re-record the golden file after it (README).
+# environment and written to $(LOCK). Re-record the golden file after it
+# (docs/howto/regression.md).
 lock:
 	rm -rf .venv-lock
 	$(PY) -m venv .venv-lock
