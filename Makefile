@@ -49,8 +49,8 @@ test: $(STAMP)
 	$(BIN)/pytest -q -n 2 --dist loadfile
 
 lint: $(STAMP)
-	$(BIN)/ruff check revolt tests scripts
-	$(BIN)/ruff format --check revolt tests scripts
+	$(BIN)/ruff check revolt tests scripts studies
+	$(BIN)/ruff format --check revolt tests scripts studies
 	$(BIN)/mypy
 
 run: $(RUN_STAMP)
