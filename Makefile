@@ -56,8 +56,8 @@ test: $(STAMP)
 	$(BIN)/pytest -q -n 2 --dist loadfile
 
 lint: $(DOCS_STAMP)
-	$(BIN)/ruff check revolt tests scripts docs
-	$(BIN)/ruff format --check revolt tests scripts docs
+	$(BIN)/ruff check revolt tests scripts studies docs
+	$(BIN)/ruff format --check revolt tests scripts studies docs
 	$(BIN)/mypy
 
 # The site, from scratch (-E), every warning an error (-W), into docs/_build/html.
