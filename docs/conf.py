@@ -58,8 +58,9 @@ def _absolute_values(app: object, what: str, name: str, obj: object, options: ob
 
 
 def _titled(app: object, docname: str, source: list[str]) -> None:
-    """A study's output tables (``results/...``) have no title of their own: their path."""
-    if docname.startswith("results/") and not source[0].lstrip().startswith("#"):
+    """A study's output tables have no title of their own: their path is their title."""
+    study = docname.startswith(("results/", "studies/"))
+    if study and not source[0].lstrip().startswith("#"):
         title = " / ".join(docname.split("/")[1:])
         source[0] = f"# {title}\n\n{source[0]}"
 
