@@ -60,9 +60,10 @@ lint: $(DOCS_STAMP)
 	$(BIN)/ruff format --check revolt tests scripts studies docs
 	$(BIN)/mypy
 
-# The site, from scratch (-E), every warning an error (-W), into docs/_build/html.
+# The site, from scratch (-E), every warning an error (-W), into docs/_build/html; its
+# source is the repository (docs/conf.py says which parts).
 docs: $(DOCS_STAMP)
-	$(BIN)/sphinx-build -E -W --keep-going -q -b html docs docs/_build/html
+	$(BIN)/sphinx-build -E -W --keep-going -q -b html -c docs . docs/_build/html
 
 run: $(RUN_STAMP)
 	$(BIN)/revolt evolve --config experiments.toml --profile quick --db $(DB) --resume
