@@ -84,7 +84,7 @@ def test_cells_are_named_from_their_stored_configs(factorial: Path) -> None:
         "2s-original",
         "1s-positive",
         "1s-original",
-        "1s-original-0.6J",  # the same window and measure on a smaller battery
+        "1s-original-0_6J",  # the same window and measure on a smaller battery
     }
 
 
@@ -130,8 +130,14 @@ def test_every_family_is_holm_corrected_and_the_interaction_is_a_difference_of_d
     assert row["test"] == "Wilcoxon signed-rank"
     # Two pairs cannot reach p < 0.05: the verdict says so instead of "no difference".
     assert str(row["verdict"]).startswith("cannot tell: 2 pairs")
-    assert "calibration 1s-original-0.6J vs 1s-original" in speed.index
+    assert "calibration 1s-original-0_6J vs 1s-original" in speed.index
     assert not tests["verdict"].str.contains("no difference").any()
+    assert tests["id"].is_unique and not tests["id"].str.contains(r"\.").any()
+    overview = pd.read_csv(factorial / "overview.csv").set_index("id")
+    battery_speeds = value.xs("1s-original").tolist()
+    assert overview.loc["1s-original/battery", "median_speed_median"] == pytest.approx(
+        float(np.median(battery_speeds))
+    )
 
 
 def test_cells_that_do_not_share_their_initial_populations_are_refused(
@@ -188,3 +194,22 @@ def test_window_study_replays_every_robot_exactly(cells: dict[str, Path], tmp_pa
     summary = pd.read_csv(out / "per_repetition.csv")
     assert set(summary["experiment"]) == {"baseline", "battery"} and len(summary) == 4
     assert (out / "window.png").stat().st_size > 0 and (out / "study.md").exists()
+
+
+def test_adjust_corrects_each_family_on_its_own() -> None:
+    from revolt.analysis.families import adjust, test_row
+
+    rows = [
+        test_row("a", "speed", "x vs y", [1, 2, 3, 4, 5, 6], [7, 8, 9, 10, 11, 12], paired=False, seed=0),
+        test_row("a", "joints", "x vs y", [1, 2, 3, 4, 5, 6], [2, 3, 4, 5, 6, 7], paired=False, seed=0),
+        test_row("a", "bodies", "x vs y", [], [1.0], paired=False, seed=0),
+        test_row("b", "speed", "x vs y", [1, 2, 3, 4, 5, 6], [7, 8, 9, 10, 11, 12], paired=False, seed=0),
+    ]  # fmt: skip
+    frame = adjust(rows).set_index("id")
+    a = frame[frame["family"] == "a"].dropna(subset=["p"])
+    assert a["p_holm"].tolist() == pytest.approx(_hand_holm(a["p"].tolist()))
+    # Family b has one test: Holm leaves it as it is, whatever family a holds.
+    assert frame.loc["b-speed-x-vs-y", "p_holm"] == frame.loc["b-speed-x-vs-y", "p"]
+    assert frame.loc["a-bodies-x-vs-y", "verdict"] == "not computed"
+    with pytest.raises(ValueError, match="compare the same thing"):
+        adjust([rows[0], rows[0]])

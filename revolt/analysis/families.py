@@ -10,13 +10,14 @@ frames: the studies gather the values, these functions test and word them.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 
 import pandas as pd
 
 from revolt.analysis.stats import RankTest, holm, rank_test, verdict
 
-__all__ = ["adjust", "listed", "markdown", "test_row"]
+__all__ = ["adjust", "listed", "markdown", "slug", "test_row"]
 
 
 def test_row(
@@ -66,9 +67,15 @@ def _figures(result: RankTest) -> dict[str, object]:
 
 
 def adjust(rows: Sequence[dict[str, object]]) -> pd.DataFrame:
-    """The rows as a frame with ``p_holm`` (Holm over each ``family``) after ``p`` and a
-    ``verdict`` per test."""
+    """The rows as a frame with ``p_holm`` (Holm over each ``family``) after ``p``, a
+    ``verdict`` per test, and first an ``id`` made of the family, the value and the
+    comparison (what a page quotes a test by)."""
     frame = pd.DataFrame(list(rows))
+    parts = zip(frame["family"], frame["value"], frame["comparison"], strict=True)
+    ids = [slug(f"{f} {v} {c}") for f, v, c in parts]
+    if len(set(ids)) != len(ids):
+        raise ValueError("two tests of one family compare the same thing")
+    frame.insert(0, "id", ids)
     if "_test" not in frame:
         frame["_test"] = None
     frame["p_holm"] = math.nan
@@ -82,6 +89,12 @@ def adjust(rows: Sequence[dict[str, object]]) -> pd.DataFrame:
     at = columns.index("p") + 1
     columns[at:at] = ["p_holm"]
     return frame[[*columns, "verdict"]]
+
+
+def slug(text: str) -> str:
+    """``text`` as an id: lower case, every run of other characters than letters, digits
+    and ``_`` one ``-`` (a dot would split a quoted path)."""
+    return re.sub(r"[^a-z0-9_]+", "-", text.lower()).strip("-")
 
 
 def listed(values: Sequence[float]) -> str:

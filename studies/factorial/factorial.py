@@ -3,13 +3,14 @@
     .venv/bin/python studies/factorial/factorial.py \\
         --cell runs/paper-mujoco.db --cell runs/measure-original-mujoco.db \\
         --cell runs/paper-mujoco-30s.db --cell runs/as-run-mujoco.db \\
-        --cell runs/as-run-mujoco-cal30.db --out studies/factorial/results
+        --cell 30s-original-cal30=runs/as-run-mujoco-cal30.db --out studies/factorial/results
 
 Each database is one cell: the paper's two experiments (``baseline`` and ``battery``) at
 the paper's scale, under one evaluation time (``simulation.duration``) and one energy
-measure (``simulation.power``), its battery calibrated as its profile says. The cell's
-name comes from its stored config (``60s-positive``, ``30s-original``; a cell whose
-capacity differs from another cell's with the same window and measure gets ``-<J>J``).
+measure (``simulation.power``), its battery calibrated as its profile says. A cell is
+named ``NAME=PATH``, or else from its stored config (``60s-positive``, ``30s-original``);
+a cell with another's window and measure but a smaller battery is the calibration's
+sensitivity cell (named by its capacity, ``30s-original-6_03J``, unless given a name).
 
 Per cell, experiment and finished repetition, from the valid robots of the final
 generation: the median speed and its spread, the fastest robot, the robots faster than
@@ -33,8 +34,10 @@ families, each Holm-corrected:
   original - 60 s positive)), and the calibration's effect (the sensitivity cell against
   the cell of its window and measure).
 
-Writes ``per_repetition.csv``, ``tables.csv`` (Tables 1 and 2 pooled over repetitions as
-the paper gives them), ``tests.csv`` and ``study.md`` under ``--out``.
+Writes ``per_repetition.csv``, ``overview.csv`` (per cell and experiment, the median over
+repetitions of each value and its range), ``tables.csv`` (Tables 1 and 2 pooled over
+repetitions as the paper gives them), ``tests.csv`` and ``study.md`` under ``--out``; the
+first three and ``tests.csv`` have an ``id`` column that pages quote figures by.
 """
 
 from __future__ import annotations
@@ -104,29 +107,35 @@ class Cell:
         return self.window, self.measure
 
 
-def cell_of(path: Path, config: ExperimentConfig) -> Cell:
+def cell_of(path: Path, config: ExperimentConfig, label: str = "") -> Cell:
     simulation = config.simulation
-    return Cell(path, float(simulation.duration), str(simulation.power), float(simulation.capacity))
+    window, measure = float(simulation.duration), str(simulation.power)
+    return Cell(path, window, measure, float(simulation.capacity), label)
 
 
 def named(cells: Sequence[Cell]) -> list[Cell]:
-    """Each cell named by its window and measure, and by its capacity where two cells
-    share both (the one with the larger capacity, the 60 s calibration, keeps the plain
-    name)."""
+    """Each cell named by its window and measure unless it was given a name; a cell with
+    the window and measure of another but a smaller battery is the calibration's
+    sensitivity cell, named by its capacity unless given a name."""
     out = []
     for cell in cells:
-        name = f"{cell.window:g}s-{cell.measure}"
         others = [c for c in cells if c.factors == cell.factors and c.capacity > cell.capacity]
-        if others:
-            name, sensitivity = f"{name}-{cell.capacity:g}J", True
-        else:
-            sensitivity = False
-        out.append(Cell(cell.path, cell.window, cell.measure, cell.capacity, name, sensitivity))
+        name = cell.name or f"{cell.window:g}s-{cell.measure}"
+        if others and not cell.name:
+            name = f"{name}-{cell.capacity:g}J".replace(".", "_")
+        out.append(Cell(cell.path, cell.window, cell.measure, cell.capacity, name, bool(others)))
+    if len({c.name for c in out}) != len(out):
+        raise SystemExit("two cells have one name: name them (--cell NAME=PATH)")
     return out
 
 
-def load_cell(path: Path) -> tuple[Cell, pd.DataFrame, dict[tuple[str, int], frozenset[str]]]:
-    """A cell, its per-repetition values, and each repetition's initial genotypes."""
+def load_cell(
+    given: str,
+) -> tuple[Cell, pd.DataFrame, dict[tuple[str, int], frozenset[str]]]:
+    """A cell (``PATH`` or ``NAME=PATH``), its per-repetition values, and each
+    repetition's initial genotypes."""
+    label, _, rest = given.rpartition("=") if "=" in given else ("", "", given)
+    path = Path(rest)
     with open_store(path, create=False) as store:
         data = load_analysis(store, finished=True)
         configs = {name: experiment_config(data, name) for name in EXPERIMENTS}
@@ -143,7 +152,7 @@ def load_cell(path: Path) -> tuple[Cell, pd.DataFrame, dict[tuple[str, int], fro
     }
     config = configs["battery"]
     assert config is not None
-    cell = cell_of(path, config)
+    cell = cell_of(path, config, label)
     rows = [
         {"experiment": _key(robots)[0], "repetition": _key(robots)[1], **values(robots)}
         for _, robots in keyed.groupby(["experiment", "repetition"])
@@ -370,6 +379,7 @@ def pooled_tables(cells: Sequence[Cell], keyed_summary: pd.DataFrame) -> pd.Data
             )
             rows.append(
                 {
+                    "id": f"{cell.name}/{experiment}",
                     "cell": cell.name,
                     "experiment": experiment,
                     "repetitions": len(exp),
@@ -386,37 +396,62 @@ def pooled_tables(cells: Sequence[Cell], keyed_summary: pd.DataFrame) -> pd.Data
     return pd.DataFrame(rows)
 
 
+#: The values the overview gives per cell and experiment.
+OVERVIEW = (
+    "median_speed",
+    "fastest",
+    "above_threshold",
+    "nine_joint_speed",
+    "median_joints",
+    "ran_dry",
+    "bodies",
+    "median_balance",
+    "median_charge",
+)
+
+
 def overview(summary: pd.DataFrame, cells: Sequence[Cell]) -> pd.DataFrame:
-    """Per cell and experiment: the median over repetitions of each value, and its range."""
+    """Per cell and experiment (``id`` "cell/experiment"): the median over repetitions of
+    each value, and its least and largest."""
     rows = []
     for cell in cells:
         for experiment in EXPERIMENTS:
             mine = summary[(summary["cell"] == cell.name) & (summary["experiment"] == experiment)]
             row: dict[str, object] = {
+                "id": f"{cell.name}/{experiment}",
                 "cell": cell.name,
                 "experiment": experiment,
                 "repetitions": len(mine),
             }
-            for column in (
-                "median_speed",
-                "fastest",
-                "above_threshold",
-                "nine_joint_speed",
-                "median_joints",
-                "ran_dry",
-                "bodies",
-                "median_balance",
-            ):
+            for column in OVERVIEW:
                 v = mine[column].astype(float).dropna()
-                row[column] = f"{v.median():.3g} [{v.min():.3g}, {v.max():.3g}]" if len(v) else "-"
+                row[f"{column}_median"] = float(v.median()) if len(v) else math.nan
+                row[f"{column}_min"] = float(v.min()) if len(v) else math.nan
+                row[f"{column}_max"] = float(v.max()) if len(v) else math.nan
             rows.append(row)
     return pd.DataFrame(rows)
+
+
+def overview_text(frame: pd.DataFrame) -> pd.DataFrame:
+    """The overview to read: each value as "median [least, largest]"."""
+    out = frame[["cell", "experiment", "repetitions"]].copy()
+    for column in OVERVIEW:
+        out[column] = [
+            "-" if math.isnan(m) else f"{m:.3g} [{lo:.3g}, {hi:.3g}]"
+            for m, lo, hi in zip(
+                frame[f"{column}_median"],
+                frame[f"{column}_min"],
+                frame[f"{column}_max"],
+                strict=True,
+            )
+        ]
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument(
-        "--cell", type=Path, action="append", required=True, help="a cell's database"
+        "--cell", action="append", required=True, help="a cell's database: PATH or NAME=PATH"
     )
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
@@ -433,8 +468,10 @@ def main() -> None:
     )
     compared = adjust(rows)
     tables = pooled_tables(cells, summary)
+    overall = overview(summary, cells)
     args.out.mkdir(parents=True, exist_ok=True)
     summary.to_csv(args.out / "per_repetition.csv", index=False)
+    overall.to_csv(args.out / "overview.csv", index=False)
     tables.to_csv(args.out / "tables.csv", index=False)
     compared.to_csv(args.out / "tests.csv", index=False)
     cells_text = markdown(
@@ -455,9 +492,9 @@ def main() -> None:
         (
             cells_text,
             "Repetition r of an experiment starts from the same population in every cell.",
-            markdown(overview(summary, cells)),
-            markdown(tables),
-            markdown(compared.drop(columns=["first", "second"])),
+            markdown(overview_text(overall)),
+            markdown(tables.drop(columns=["id"])),
+            markdown(compared.drop(columns=["id", "first", "second"])),
         )
     )
     (args.out / "study.md").write_text(text + "\n")

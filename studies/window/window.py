@@ -23,7 +23,8 @@ to the shorter window. Per experiment and repetition, the medians over the final
 Tests use the repetition as the unit: within an experiment every value of a repetition
 comes from the same robots, so windows are compared pair by pair (Wilcoxon signed-rank);
 each experiment's comparisons are one family, Holm-corrected. Writes ``robots.csv``,
-``per_repetition.csv``, ``tests.csv``, ``window.png`` and ``study.md`` under ``--out``.
+``per_repetition.csv``, ``overview.csv`` (per experiment, the median over repetitions),
+``tests.csv``, ``window.png`` and ``study.md`` under ``--out``.
 """
 
 from __future__ import annotations
@@ -246,13 +247,14 @@ def main() -> None:
         genotype_hash=[hash_of(g) for g in robots["genotype"]]
     ).to_csv(args.out / "robots.csv", index=False)
     summary.to_csv(args.out / "per_repetition.csv", index=False)
+    _medians(summary).to_csv(args.out / "overview.csv", index=False)
     compared.to_csv(args.out / "tests.csv", index=False)
     figure(summary, robots, args.out / "window.png")
     text = "\n\n".join(
         (
             f"{len(robots)} distinct genotypes replayed, each equal to its stored measures.",
             markdown(_medians(summary)),
-            markdown(compared),
+            markdown(compared.drop(columns=["id"])),
         )
     )
     (args.out / "study.md").write_text(text + "\n")
@@ -271,9 +273,11 @@ def hash_of(genotype: str) -> str:
 
 
 def _medians(summary: pd.DataFrame) -> pd.DataFrame:
-    """Per experiment: the median over repetitions of each per-repetition median."""
+    """Per experiment (its ``id``): the median over repetitions of each per-repetition
+    median."""
     columns = [c for c in summary.columns if c not in ("experiment", "repetition")]
-    return summary.groupby("experiment")[columns].median().reset_index()
+    medians = summary.groupby("experiment")[columns].median().reset_index()
+    return medians.rename(columns={"experiment": "id"})
 
 
 if __name__ == "__main__":
