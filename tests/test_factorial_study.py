@@ -199,12 +199,13 @@ def test_window_study_replays_every_robot_exactly(cells: dict[str, Path], tmp_pa
 def test_adjust_corrects_each_family_on_its_own() -> None:
     from revolt.analysis.families import adjust, test_row
 
+    low, high, near = [1, 2, 3, 4, 5, 6], [7, 8, 9, 10, 11, 12], [2, 3, 4, 5, 6, 7]
     rows = [
-        test_row("a", "speed", "x vs y", [1, 2, 3, 4, 5, 6], [7, 8, 9, 10, 11, 12], paired=False, seed=0),
-        test_row("a", "joints", "x vs y", [1, 2, 3, 4, 5, 6], [2, 3, 4, 5, 6, 7], paired=False, seed=0),
+        test_row("a", "speed", "x vs y", low, high, paired=False, seed=0),
+        test_row("a", "joints", "x vs y", low, near, paired=False, seed=0),
         test_row("a", "bodies", "x vs y", [], [1.0], paired=False, seed=0),
-        test_row("b", "speed", "x vs y", [1, 2, 3, 4, 5, 6], [7, 8, 9, 10, 11, 12], paired=False, seed=0),
-    ]  # fmt: skip
+        test_row("b", "speed", "x vs y", low, high, paired=False, seed=0),
+    ]
     frame = adjust(rows).set_index("id")
     a = frame[frame["family"] == "a"].dropna(subset=["p"])
     assert a["p_holm"].tolist() == pytest.approx(_hand_holm(a["p"].tolist()))
