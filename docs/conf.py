@@ -3,10 +3,10 @@
 The site's source is the repository (``sphinx-build -c docs . docs/_build/html``), of
 which it reads the pages under docs/, the studies under studies/ and CHANGELOG.md: a page
 links a study's files as they lie in the repository, and the link works on the site and
-in the repository alike. The pages are Markdown (MyST). The reference is generated while the site is built: the
-commands and options from the Click group (sphinx-click), the config keys from the
-settings classes (``_ext/config_reference.py``) and the Python API from the docstrings
-(autodoc).
+in the repository alike. The pages are Markdown (MyST). The reference is generated while
+the site is built: the commands and options from the Click group (sphinx-click), the
+config keys from the settings classes (``_ext/config_reference.py``) and the Python API
+from the docstrings (autodoc).
 """
 
 from __future__ import annotations
